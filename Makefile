@@ -1,0 +1,50 @@
+# Set-up and entry points. `make setup` is idempotent: it installs the Debian
+# packages the workbench needs when they are missing (as root; otherwise it
+# prints the apt-get command to run), makes .venv from the system interpreter
+# with --system-site-packages, and installs the project with its test extras.
+
+SYSTEM_PYTHON := /usr/bin/python3
+VENV := .venv
+PY := $(VENV)/bin/python
+DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
+        python3-slepc4py-real python3-mpi4py python3-h5py python3-matplotlib \
+        python3-scipy python3-pytest python3-tomli-w python3-venv python3-pip \
+        libopenblas0-pthread openmpi-bin
+SCENE ?= runs/inflation.toml
+PYTEST_ARGS ?=
+
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export OMPI_MCA_rmaps_base_oversubscribe := 1
+
+.PHONY: setup debs run test bench clean
+
+setup: debs $(VENV)/.installed
+
+debs:
+	@missing=$$(for p in $(DEBS); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing Debian packages:" $$missing; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	  else \
+	    echo "missing Debian packages; run: sudo apt-get install -y $$missing"; exit 1; \
+	  fi; \
+	fi
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
+	$(PY) -m pip install -q --no-build-isolation --no-deps -e '.[test]'
+	touch $@
+
+run: setup
+	$(VENV)/bin/workbench run $(SCENE)
+
+test: setup
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+bench: setup
+	$(PY) benchmarks/inflation.py
+
+clean:
+	rm -rf $(VENV) results *.egg-info
