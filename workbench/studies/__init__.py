@@ -1,0 +1,17 @@
+"""The studies a scene can ask for, by ``study.type``.
+
+Each study module has ``validate(scene)`` (cheap checks that need physics,
+run before any output is written) and ``run(scene, out) -> dict`` (its part
+of summary.json).
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+STUDIES = {"inflation": "workbench.studies.inflation"}
+
+
+def study_module(name: str) -> ModuleType:
+    return importlib.import_module(STUDIES[name])

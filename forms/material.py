@@ -1,0 +1,45 @@
+"""The thesis's compressible neo-Hookean shell (eq. 2.54) and its stresses.
+
+Stresses are in units of the shear modulus mu:
+    W/mu = 1/2 (tr(F F^T) - 3) + 1/(2 beta) (J^(-2 beta) - 1),  beta = nu/(1 - 2 nu).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import ufl
+
+from forms.context import FormContext
+
+
+def beta_from_poisson(nu: float) -> float:
+    """Blatz's exponent beta = nu / (1 - 2 nu); its small-strain Lame lambda is 2 beta mu."""
+    if not -1.0 < nu < 0.5:
+        raise ValueError(f"Poisson ratio must lie in (-1, 0.5), got {nu}")
+    return nu / (1.0 - 2.0 * nu)
+
+
+@dataclass(frozen=True)
+class NeoHookean:
+    """Compressible neo-Hookean energy with Blatz's volumetric term (2.54)."""
+
+    beta: float
+
+    def strain_energy(self, F):
+        """W/mu as a UFL expression of the deformation gradient."""
+        J = ufl.det(F)
+        return 0.5 * (ufl.tr(F * F.T) - 3) + (J ** (-2 * self.beta) - 1) / (2 * self.beta)
+
+    def first_piola(self, F):
+        """P/mu = dW/dF, by differentiation of the energy (2.61)."""
+        F = ufl.variable(F)
+        return ufl.diff(self.strain_energy(F), F)
+
+    def cauchy(self, F):
+        """tau/mu = J^-1 P F^T (2.89-2.92)."""
+        return self.first_piola(F) * F.T / ufl.det(F)
+
+    def residual(self, ctx: FormContext) -> ufl.Form:
+        """Internal virtual work, int P : Grad v dX."""
+        return ufl.inner(self.first_piola(ctx.F), ufl.grad(ctx.v)) * ctx.dx

@@ -1,0 +1,195 @@
+"""Gmsh builders for spherical shells.
+
+All lengths are nondimensional, in units of the inner radius R_I: the inner
+face is the unit sphere and the outer face has radius ``outer_ratio`` =
+R_O / R_I. Gmsh runs on rank 0 only; the mesh is then distributed by DOLFINx.
+
+Entities are never picked by number: every face is identified once, here,
+by its geometry, and handed on as a named physical group (``GROUPS``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import gmsh
+import numpy as np
+from mpi4py import MPI
+
+from workbench import compat
+
+#: Physical group tags, by name. Facet groups and the single cell group.
+GROUPS: dict[str, int] = {
+    "shell": 1,
+    "inner": 1,
+    "outer": 2,
+    "symmetry_x": 3,  # the plane x = 0 (normal along x)
+    "symmetry_y": 4,
+    "symmetry_z": 5,
+}
+SECTORS = ("octant", "full")
+
+
+@dataclass(frozen=True)
+class MeshReport:
+    """What a user should know about a mesh before trusting its answer."""
+
+    cells: int
+    nodes: int
+    min_quality: float  # 12 (3V)^(2/3) / sum(l^2): 1 for a regular tetrahedron
+    mean_quality: float
+    elements_through_thickness: float  # thickness / median radial extent of a cell
+    mesh_size: float  # target edge length, in units of R_I
+    geometric_order: int
+    sector: str
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class ShellMesh:
+    """A distributed shell mesh with its named facet groups."""
+
+    mesh: object  # dolfinx.mesh.Mesh
+    cell_tags: object
+    facet_tags: object
+    report: MeshReport
+    sector: str
+    outer_ratio: float
+
+    def facets(self, name: str) -> np.ndarray:
+        """Local indices of the facets in the named group."""
+        return self.facet_tags.find(GROUPS[name])
+
+    @property
+    def symmetry_planes(self) -> tuple[str, ...]:
+        return ("symmetry_x", "symmetry_y", "symmetry_z") if self.sector == "octant" else ()
+
+
+def default_mesh_size(outer_ratio: float) -> float:
+    """Automatic in-plane element size (units of R_I) for P2 on curved cells.
+
+    Four thicknesses, capped at 0.15 R_I: one element through the thickness
+    of a thin shell, which P2 on order-2 geometry resolves (see benchmarks).
+    """
+    return min(4.0 * (outer_ratio - 1.0), 0.15)
+
+
+def build_shell(
+    comm: MPI.Comm,
+    outer_ratio: float,
+    *,
+    sector: str = "octant",
+    mesh_size: float | None = None,
+    geometric_order: int = 2,
+) -> ShellMesh:
+    """Mesh the shell 1 <= |X| <= outer_ratio with tetrahedra.
+
+    ``sector="octant"`` meshes x, y, z >= 0 with the three symmetry planes as
+    groups; ``"full"`` meshes the whole shell as eight conforming octants, so
+    the poles and the points on the axes are mesh vertices.
+    """
+    if sector not in SECTORS:
+        raise ValueError(f"sector must be one of {SECTORS}, got {sector!r}")
+    if not outer_ratio > 1.0:
+        raise ValueError(f"outer_ratio must exceed 1, got {outer_ratio}")
+    h = default_mesh_size(outer_ratio) if mesh_size is None else mesh_size
+    report = None
+    gmsh.initialize()
+    try:
+        if comm.rank == 0:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add("shell")
+            _build_occ_shell(outer_ratio, sector)
+            _name_groups(outer_ratio)
+            gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+            gmsh.option.setNumber("Mesh.MeshSizeMin", 0.25 * h)
+            gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+            gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+            gmsh.model.mesh.generate(3)
+            gmsh.model.mesh.setOrder(geometric_order)
+            report = _report(outer_ratio, h, geometric_order, sector)
+        mesh, cell_tags, facet_tags = compat.gmsh_model_to_mesh(gmsh.model, comm, 0)
+        if comm.rank == 0:
+            gmsh.model.remove()
+    finally:
+        gmsh.finalize()
+    report = comm.bcast(report, root=0)
+    return ShellMesh(mesh, cell_tags, facet_tags, report, sector, outer_ratio)
+
+
+def _build_occ_shell(outer_ratio: float, sector: str) -> None:
+    occ = gmsh.model.occ
+    quarter = math.pi / 2
+    outer = occ.addSphere(0, 0, 0, outer_ratio, angle1=0, angle2=quarter, angle3=quarter)
+    inner = occ.addSphere(0, 0, 0, 1.0, angle1=0, angle2=quarter, angle3=quarter)
+    octant, _ = occ.cut([(3, outer)], [(3, inner)])
+    pieces = list(octant)
+    if sector == "full":
+        for plane in ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0)):
+            mirrored = occ.copy(pieces)
+            occ.symmetrize(mirrored, *plane)
+            pieces += mirrored
+        pieces, _ = occ.fragment(pieces[:1], pieces[1:])
+    occ.synchronize()
+
+
+def _name_groups(outer_ratio: float) -> None:
+    """Classify each boundary face by its geometry and name it."""
+    volumes = [tag for _, tag in gmsh.model.getEntities(3)]
+    gmsh.model.addPhysicalGroup(3, volumes, GROUPS["shell"])
+    gmsh.model.setPhysicalName(3, GROUPS["shell"], "shell")
+    boundary = gmsh.model.getBoundary([(3, v) for v in volumes], combined=True, oriented=False)
+    members: dict[str, list[int]] = {name: [] for name in ("inner", "outer", "symmetry_x", "symmetry_y", "symmetry_z")}
+    for _, tag in boundary:
+        members[_classify_face(tag, outer_ratio)].append(tag)
+    for name, tags in members.items():
+        if tags:
+            gmsh.model.addPhysicalGroup(2, tags, GROUPS[name])
+            gmsh.model.setPhysicalName(2, GROUPS[name], name)
+
+
+def _classify_face(tag: int, outer_ratio: float) -> str:
+    """Name a face from a point in its interior: sphere by radius, plane by its zero coordinate."""
+    lo, hi = gmsh.model.getParametrizationBounds(2, tag)
+    point = np.array(gmsh.model.getValue(2, tag, [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2]))
+    radius = np.linalg.norm(point)
+    tol = 1e-7 * outer_ratio
+    if abs(radius - 1.0) < tol:
+        return "inner"
+    if abs(radius - outer_ratio) < tol:
+        return "outer"
+    x_min, y_min, z_min, x_max, y_max, z_max = gmsh.model.getBoundingBox(2, tag)
+    for axis, (a, b) in zip("xyz", ((x_min, x_max), (y_min, y_max), (z_min, z_max))):
+        if abs(a) < tol and abs(b) < tol:
+            return f"symmetry_{axis}"
+    raise RuntimeError(f"gmsh face {tag} is neither spherical nor a symmetry plane (point {point})")
+
+
+def _report(outer_ratio: float, h: float, order: int, sector: str) -> MeshReport:
+    """Shape quality and elements through the thickness from the linear vertices."""
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    xyz = np.empty((int(node_tags.max()) + 1, 3))
+    xyz[node_tags.astype(np.int64)] = coords.reshape(-1, 3)
+    elem_types, _, elem_nodes = gmsh.model.mesh.getElements(3)
+    nodes_per_cell = gmsh.model.mesh.getElementProperties(elem_types[0])[3]
+    vertices = elem_nodes[0].reshape(-1, nodes_per_cell)[:, :4].astype(np.int64)
+    p = xyz[vertices]
+    edges = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+    sum_l2 = sum(np.sum((p[:, i] - p[:, j]) ** 2, axis=1) for i, j in edges)
+    volume = np.abs(np.einsum("ij,ij->i", p[:, 1] - p[:, 0], np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]))) / 6
+    quality = 12 * (3 * volume) ** (2 / 3) / sum_l2
+    radii = np.linalg.norm(p, axis=2)
+    radial_extent = radii.max(axis=1) - radii.min(axis=1)
+    return MeshReport(
+        cells=len(vertices),
+        nodes=len(node_tags),
+        min_quality=float(quality.min()),
+        mean_quality=float(quality.mean()),
+        elements_through_thickness=float((outer_ratio - 1.0) / np.median(radial_extent)),
+        mesh_size=h,
+        geometric_order=order,
+        sector=sector,
+    )

@@ -1,0 +1,54 @@
+"""The ``workbench`` command line: ``run`` and ``check`` a scene file."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from workbench.scene import SceneError, load_scene
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="workbench", description="Shelled-microbubble mechanics workbench")
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name, text in (("run", "run a scene"), ("check", "validate a scene without running it")):
+        sub = commands.add_parser(name, help=text)
+        sub.add_argument("scene", type=Path, help="scene file (TOML)")
+        sub.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                         help="override a dotted scene key, e.g. --set material.poisson_ratio=0.45")
+        if name == "run":
+            sub.add_argument("--out", type=Path, help="output directory (default: output.directory or results/<name>)")
+            sub.add_argument("--quiet", action="store_true", help="no progress on stdout (run.log still gets it)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+
+    def say(message: str, stream=sys.stdout) -> None:
+        if comm.rank == 0:
+            print(message, file=stream, flush=True)
+
+    try:
+        scene = load_scene(args.scene, args.overrides)
+        from workbench.studies import study_module
+
+        study = study_module(scene.study.type)
+        study.validate(scene)
+    except (SceneError, ValueError) as error:
+        say(f"error: {error}", sys.stderr)
+        return 2
+    if args.command == "check":
+        say(f"{args.scene}: ok ({scene.study.type}; R_O/R_I = {scene.outer_ratio:.6g}, p/mu = {scene.pressure_ratio:.6g}, "
+            f"beta = {scene.material.beta:.6g}, time scale {scene.time_scale:.4g} s)")
+        return 0
+    from workbench.runner import run_scene
+
+    return run_scene(scene, study, args.out or scene.output_dir, comm, quiet=args.quiet, argv=sys.argv)

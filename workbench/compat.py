@@ -1,0 +1,144 @@
+"""Every DOLFINx-version-specific call, in one place (written for DOLFINx 0.5.2).
+
+A later DOLFINx changes these names (``gmshio.model_to_mesh`` returns a
+MeshData, ``fem.FunctionSpace`` becomes ``fem.functionspace``, ``form``
+takes ``form_compiler_options``, ...): this module is the one edit.
+"""
+
+from __future__ import annotations
+
+import dolfinx
+import dolfinx.fem
+import dolfinx.fem.petsc
+import dolfinx.io
+import dolfinx.io.gmshio
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+DOLFINX_VERSION = dolfinx.__version__
+
+#: FFCx options used for every form; -O2 roughly halves JIT time against -O3
+#: at no measurable cost in assembly for these kernels.
+JIT_OPTIONS = {"cffi_extra_compile_args": ["-O2"], "cffi_libraries": ["m"]}
+
+
+def gmsh_model_to_mesh(model, comm: MPI.Comm, rank: int):
+    """(mesh, cell_tags, facet_tags) from the gmsh model held on ``rank``."""
+    return dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=3)
+
+
+def vector_space(mesh, degree: int):
+    """Continuous Lagrange vector space of the given degree."""
+    return dolfinx.fem.VectorFunctionSpace(mesh, ("Lagrange", degree))
+
+
+def scalar_space(mesh, family: str, degree: int):
+    return dolfinx.fem.FunctionSpace(mesh, (family, degree))
+
+
+def compile_form(expr: ufl.Form):
+    """JIT-compile a UFL form (fresh option dicts: DOLFINx 0.5 mutates its defaults)."""
+    return dolfinx.fem.form(expr, form_compiler_params={}, jit_params=dict(JIT_OPTIONS))
+
+
+def interpolation_expression(expr, space) -> dolfinx.fem.Expression:
+    """An expression to interpolate into ``space`` (at its interpolation points)."""
+    return dolfinx.fem.Expression(expr, space.element.interpolation_points())
+
+
+def quadrature_expression(expr, points: np.ndarray) -> dolfinx.fem.Expression:
+    """An expression evaluated at given reference points of every cell."""
+    return dolfinx.fem.Expression(expr, points)
+
+
+def assemble_scalar(form, comm: MPI.Comm) -> float:
+    """Assemble a compiled functional and sum it over all ranks."""
+    return comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM)
+
+
+def create_vector(form) -> PETSc.Vec:
+    return dolfinx.fem.petsc.create_vector(form)
+
+
+def create_matrix(form) -> PETSc.Mat:
+    return dolfinx.fem.petsc.create_matrix(form)
+
+
+def assemble_residual(b: PETSc.Vec, residual, jacobian, bcs, x: PETSc.Vec) -> None:
+    """b = residual(x) with homogeneous Dirichlet rows (Newton convention)."""
+    with b.localForm() as b_local:
+        b_local.set(0.0)
+    dolfinx.fem.petsc.assemble_vector(b, residual)
+    dolfinx.fem.petsc.apply_lifting(b, [jacobian], bcs=[bcs], x0=[x], scale=-1.0)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    dolfinx.fem.petsc.set_bc(b, bcs, x, -1.0)
+
+
+def assemble_jacobian(A: PETSc.Mat, jacobian, bcs, diagonal: float = 1.0) -> None:
+    """A = jacobian with identity rows and columns on Dirichlet dofs."""
+    A.zeroEntries()
+    dolfinx.fem.petsc.assemble_matrix(A, jacobian, bcs=bcs, diagonal=diagonal)
+    A.assemble()
+
+
+def assemble_matrix(form, bcs=(), diagonal: float = 1.0) -> PETSc.Mat:
+    A = dolfinx.fem.petsc.assemble_matrix(form, bcs=list(bcs), diagonal=diagonal)
+    A.assemble()
+    return A
+
+
+def dirichlet_zero(space, dofs: np.ndarray):
+    """Homogeneous Dirichlet condition on the given dofs of a (sub)space."""
+    return dolfinx.fem.dirichletbc(PETSc.ScalarType(0), dofs, space)
+
+
+def locate_facet_dofs(space, facets: np.ndarray, tdim: int = 2) -> np.ndarray:
+    return dolfinx.fem.locate_dofs_topological(space, tdim, facets)
+
+
+def locate_sub_dofs_geometrical(sub, marker) -> np.ndarray:
+    """Dofs (numbered in the parent space) of a vector component where ``marker(x)``."""
+    collapsed, _ = sub.collapse()
+    return dolfinx.fem.locate_dofs_geometrical((sub, collapsed), marker)[0]
+
+
+def count_owned(space, dofs: np.ndarray) -> int:
+    """How many of these local (unrolled) dofs this rank owns."""
+    return int(np.count_nonzero(dofs < space.dofmap.index_map.size_local * space.dofmap.index_map_bs))
+
+
+def function(space, name: str):
+    f = dolfinx.fem.Function(space)
+    f.name = name
+    return f
+
+
+def constant(mesh, value: float) -> dolfinx.fem.Constant:
+    return dolfinx.fem.Constant(mesh, PETSc.ScalarType(value))
+
+
+def mesh_geometry_degree(mesh) -> int:
+    return mesh.geometry.cmap.degree
+
+
+def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
+    return dolfinx.io.XDMFFile(comm, path, mode)
+
+
+def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
+    return dolfinx.io.VTKFile(comm, path, mode)
+
+
+def owned_size(space) -> int:
+    """Number of dofs owned by this rank (block size included)."""
+    return space.dofmap.index_map.size_local * space.dofmap.index_map_bs
+
+
+def global_size(space) -> int:
+    return space.dofmap.index_map.size_global * space.dofmap.index_map_bs
+
+
+def scatter_forward(function) -> None:
+    function.x.scatter_forward()

@@ -1,0 +1,70 @@
+"""Field output for ParaView: displacement, J and Cauchy stresses, at second order.
+
+XDMF stores a function only at the mesh's geometry nodes, so every field is
+interpolated into the Lagrange space of the geometry degree (order-2 cells
+are written as 10-node tetrahedra, which ParaView draws curved). When the
+displacement degree exceeds the geometry degree (P2 on straight cells),
+XDMF would drop the mid-edge values, so the fields also go to a VTK file,
+which keeps true P2 cells.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import ufl
+
+from forms.material import NeoHookean
+from workbench import compat
+from workbench.discretisation import Discretisation
+
+
+class FieldWriter:
+    """Interpolates the output fields and writes them (collectively, all ranks)."""
+
+    def __init__(self, disc: Discretisation, material: NeoHookean, directory: Path, name: str = "fields"):
+        mesh = disc.shell.mesh
+        self.disc = disc
+        self.directory = directory
+        self.name = name
+        degree = compat.mesh_geometry_degree(mesh)
+        self.vtk_too = disc.degree > degree
+        F = disc.ctx.F
+        X = ufl.SpatialCoordinate(mesh)
+        x = X + disc.u
+        e_r = x / ufl.sqrt(ufl.dot(x, x))
+        tau = material.cauchy(F)
+        tau_rr = ufl.dot(e_r, tau * e_r)
+        scalar = compat.scalar_space(mesh, "Lagrange", degree)
+        vector = compat.vector_space(mesh, degree)
+        self._targets = [
+            (compat.function(vector, "displacement_over_RI"), compat.interpolation_expression(disc.u, vector)),
+            (compat.function(scalar, "J"), compat.interpolation_expression(ufl.det(F), scalar)),
+            (compat.function(scalar, "cauchy_radial_over_mu"), compat.interpolation_expression(tau_rr, scalar)),
+            (
+                compat.function(scalar, "cauchy_hoop_over_mu"),
+                compat.interpolation_expression((ufl.tr(tau) - tau_rr) / 2, scalar),
+            ),
+        ]
+
+    def functions(self) -> list:
+        """Interpolate and return the output functions."""
+        for target, expression in self._targets:
+            target.interpolate(expression)
+        return [target for target, _ in self._targets]
+
+    def write(self, time: float = 0.0) -> list[str]:
+        """Write one snapshot; returns the file names written."""
+        functions = self.functions()
+        comm = self.disc.comm
+        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
+        with compat.xdmf_file(comm, str(self.directory / names[0])) as xdmf:
+            xdmf.write_mesh(self.disc.shell.mesh)
+            xdmf.write_meshtags(self.disc.shell.facet_tags)
+            for function in functions:
+                xdmf.write_function(function, time)
+        if self.vtk_too:
+            with compat.vtk_file(comm, str(self.directory / f"{self.name}.pvd")) as vtk:
+                vtk.write_function([self.disc.u], time)
+            names.append(f"{self.name}.pvd")
+        return names

@@ -1,0 +1,187 @@
+"""Newton solves with PETSc SNES on DOLFINx-assembled forms, failing loudly.
+
+Every solve reads the SNES and KSP converged reasons and checks det F > 0
+at the quadrature points; a solve is only "converged" if all of these hold.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import basix
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from workbench import compat
+
+
+def _reason_names(enum) -> dict[int, str]:
+    return {getattr(enum, name): name for name in dir(enum) if name.isupper()}
+
+
+SNES_REASONS = _reason_names(PETSc.SNES.ConvergedReason)
+KSP_REASONS = _reason_names(PETSc.KSP.ConvergedReason)
+
+
+@dataclass(frozen=True)
+class LinearSolver:
+    """A linear solver choice: direct (MUMPS, SuperLU_dist) or GMRES with GAMG."""
+
+    name: str = "mumps"
+    rtol: float = 1e-10  # for the iterative choice only
+
+    def configure(self, ksp: PETSc.KSP, near_nullspace: PETSc.NullSpace | None = None) -> None:
+        pc = ksp.getPC()
+        if self.name in ("mumps", "superlu_dist"):
+            ksp.setType("preonly")
+            pc.setType("lu")
+            pc.setFactorSolverType(self.name)
+            if self.name == "mumps":
+                pc.setFactorSetUpSolverType()
+                factor = pc.getFactorMatrix()
+                factor.setMumpsIcntl(7, 2)  # AMF ordering: Debian's MUMPS has no METIS
+                factor.setMumpsIcntl(24, 1)  # detect null pivots instead of dividing by them
+        elif self.name == "gmres-gamg":
+            ksp.setType("gmres")
+            ksp.setTolerances(rtol=self.rtol, max_it=2000)
+            ksp.setGMRESRestart(200)
+            pc.setType("gamg")
+        else:
+            raise ValueError(f"unknown linear solver {self.name!r}")
+
+
+@dataclass(frozen=True)
+class NewtonSettings:
+    """Tolerances on the nondimensional residual (stresses in mu, lengths in R_I)."""
+
+    rtol: float = 1e-9
+    atol: float = 1e-11
+    max_iterations: int = 25
+    line_search: str = "bt"
+    linear_solver: LinearSolver = field(default_factory=LinearSolver)
+    quadrature_degree: int = 4
+
+
+@dataclass(frozen=True)
+class SolveReport:
+    converged: bool
+    reason: str
+    iterations: int
+    linear_iterations: int
+    residual_norm: float
+    min_det_F: float
+    seconds: float
+
+
+@dataclass
+class Timings:
+    """Accumulated wall time (s) of the phases of a study, on this rank."""
+
+    compile: float = 0.0
+    assemble_residual: float = 0.0
+    assemble_jacobian: float = 0.0
+    solve: float = 0.0
+    residual_evaluations: int = 0
+    jacobian_evaluations: int = 0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class NewtonSolver:
+    """SNES Newton with line search for residual(u) = 0 under homogeneous Dirichlet bcs."""
+
+    def __init__(self, residual_form: ufl.Form, u, bcs: list, settings: NewtonSettings, timings: Timings):
+        self.u = u
+        self.bcs = bcs
+        self.settings = settings
+        self.timings = timings
+        comm = u.function_space.mesh.comm
+        start = time.perf_counter()
+        self._residual = compat.compile_form(residual_form)
+        self._jacobian = compat.compile_form(ufl.derivative(residual_form, u, ufl.TrialFunction(u.function_space)))
+        self._det_F = _QuadratureMin(ufl.det(ufl.Identity(3) + ufl.grad(u)), u.function_space.mesh, settings.quadrature_degree)
+        timings.compile += time.perf_counter() - start
+        self._b = compat.create_vector(self._residual)
+        self._A = compat.create_matrix(self._jacobian)
+        self._x = self._b.duplicate()
+        self.snes = PETSc.SNES().create(comm)
+        prefix = f"workbench_newton_{id(self)}_"
+        self.snes.setOptionsPrefix(prefix)
+        PETSc.Options().setValue(f"{prefix}snes_linesearch_type", settings.line_search)
+        self.snes.setType("newtonls")
+        self.snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
+        self.snes.setFunction(self._assemble_residual, self._b)
+        self.snes.setJacobian(self._assemble_jacobian, self._A)
+        self.snes.setMaxLinearSolveFailures(1)
+        self.snes.setFromOptions()
+        settings.linear_solver.configure(self.snes.getKSP())
+
+    def _assemble_residual(self, snes, x: PETSc.Vec, b: PETSc.Vec) -> None:
+        start = time.perf_counter()
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.copy(self.u.vector)
+        self.u.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        compat.assemble_residual(b, self._residual, self._jacobian, self.bcs, x)
+        self.timings.assemble_residual += time.perf_counter() - start
+        self.timings.residual_evaluations += 1
+
+    def _assemble_jacobian(self, snes, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
+        start = time.perf_counter()
+        compat.assemble_jacobian(A, self._jacobian, self.bcs)
+        self.timings.assemble_jacobian += time.perf_counter() - start
+        self.timings.jacobian_evaluations += 1
+
+    def solve(self) -> SolveReport:
+        """One Newton solve from the current u; u holds the last iterate afterwards."""
+        start = time.perf_counter()
+        self.u.vector.copy(self._x)
+        assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
+        try:
+            self.snes.solve(None, self._x)
+            snes_reason = self.snes.getConvergedReason()
+            reason = SNES_REASONS.get(snes_reason, str(snes_reason))
+        except PETSc.Error as error:  # e.g. a factorisation that PETSc raises on
+            snes_reason, reason = -1, f"PETSc error {error.ierr} in the linear solve"
+        self._x.copy(self.u.vector)
+        compat.scatter_forward(self.u)
+        ksp_reason = self.snes.getKSP().getConvergedReason()
+        if snes_reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
+            reason += f" (KSP: {KSP_REASONS.get(ksp_reason, ksp_reason)})"
+        norm = self.snes.getFunctionNorm()
+        min_det = self._det_F.evaluate()
+        converged = snes_reason > 0 and np.isfinite(norm)
+        if converged and not min_det > 0.0:
+            converged, reason = False, f"det F = {min_det:.3g} <= 0 at a quadrature point"
+        elapsed = time.perf_counter() - start
+        assembly = self.timings.assemble_residual + self.timings.assemble_jacobian - assembly_before
+        self.timings.solve += elapsed - assembly
+        return SolveReport(
+            converged=converged,
+            reason=reason,
+            iterations=self.snes.getIterationNumber(),
+            linear_iterations=self.snes.getLinearSolveIterations(),
+            residual_norm=float(norm),
+            min_det_F=min_det,
+            seconds=elapsed,
+        )
+
+
+class _QuadratureMin:
+    """Global minimum of a scalar UFL expression over the quadrature points."""
+
+    def __init__(self, expr, mesh, degree: int):
+        points, _ = basix.make_quadrature(basix.CellType.tetrahedron, degree)
+        self._expression = compat.quadrature_expression(expr, points)
+        self._cells = np.arange(mesh.topology.index_map(3).size_local, dtype=np.int32)
+        self._comm = mesh.comm
+
+    def evaluate(self) -> float:
+        values = self._expression.eval(self._cells)
+        local = np.min(values) if values.size else np.inf
+        if np.isnan(values).any():
+            local = -np.inf
+        return self._comm.allreduce(float(local), op=MPI.MIN)

@@ -1,0 +1,173 @@
+"""A run's output directory: atomic files, per-step history, fields, provenance, log.
+
+Only rank 0 writes files other than the collective field files. Every file
+but the field files is written to a temporary name and renamed, so a killed
+run never leaves a half-written summary or history. A rerun into a
+directory that holds an earlier run first moves that run to
+``<dir>.previous`` (replacing an older one), so old and new files never mix.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import io
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+from mpi4py import MPI
+
+from workbench import compat
+
+SOURCE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def to_json(data: dict) -> str:
+    return json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n"
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
+class Log:
+    """Progress to stdout and run.log, from rank 0 only."""
+
+    def __init__(self, comm: MPI.Comm, path: Path | None = None, quiet: bool = False):
+        self.comm = comm
+        self.quiet = quiet
+        self._file = open(path, "a", buffering=1) if (path is not None and comm.rank == 0) else None
+
+    def __call__(self, message: str) -> None:
+        if self.comm.rank != 0:
+            return
+        stamp = datetime.datetime.now().strftime("%H:%M:%S")
+        if not self.quiet:
+            print(message, flush=True)
+        if self._file is not None:
+            self._file.write(f"{stamp} {message}\n")
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+class History:
+    """Per-step rows kept in memory and rewritten atomically as CSV and HDF5."""
+
+    def __init__(self, directory: Path, comm: MPI.Comm, name: str = "history"):
+        self.csv_path = directory / f"{name}.csv"
+        self.h5_path = directory / f"{name}.h5"
+        self.comm = comm
+        self.rows: list[dict] = []
+
+    def append(self, row: dict) -> None:
+        self.rows.append(row)
+        self.flush()
+
+    def column(self, key: str) -> np.ndarray:
+        return np.array([row[key] for row in self.rows])
+
+    def flush(self) -> None:
+        if self.comm.rank != 0 or not self.rows:
+            return
+        keys = list(self.rows[0])
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows({k: f"{row[k]:.12g}" if isinstance(row[k], float) else row[k] for k in keys} for row in self.rows)
+        write_atomic(self.csv_path, text.getvalue())
+        tmp = self.h5_path.with_name(f".{self.h5_path.name}.tmp{os.getpid()}")
+        with h5py.File(tmp, "w") as h5:
+            for key in keys:
+                h5.create_dataset(key, data=self.column(key))
+        os.replace(tmp, self.h5_path)
+
+
+class RunOutput:
+    """The output directory of one run."""
+
+    def __init__(self, directory: Path, comm: MPI.Comm, quiet: bool = False):
+        self.directory = Path(directory)
+        self.comm = comm
+        if comm.rank == 0:
+            if self.directory.exists() and any(self.directory.iterdir()):
+                previous = self.directory.with_name(self.directory.name + ".previous")
+                shutil.rmtree(previous, ignore_errors=True)
+                self.directory.rename(previous)
+            self.directory.mkdir(parents=True, exist_ok=True)
+        comm.barrier()
+        self.log = Log(comm, self.directory / "run.log", quiet=quiet)
+
+    def path(self, name: str) -> Path:
+        return self.directory / name
+
+    def write_text(self, name: str, text: str) -> None:
+        if self.comm.rank == 0:
+            write_atomic(self.path(name), text)
+
+    def write_json(self, name: str, data: dict) -> None:
+        self.write_text(name, to_json(data))
+
+    def history(self, name: str = "history") -> History:
+        return History(self.directory, self.comm, name)
+
+
+def provenance(comm: MPI.Comm, argv: list[str] | None = None) -> dict:
+    """Versions, git commit, ranks, date and command line of this run."""
+    import gmsh
+    import petsc4py
+    import slepc4py
+
+    from petsc4py import PETSc
+
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": " ".join(argv if argv is not None else sys.argv),
+        "ranks": comm.size,
+        "host": platform.node(),
+        "python": platform.python_version(),
+        "dolfinx": compat.DOLFINX_VERSION,
+        "petsc": ".".join(map(str, PETSc.Sys.getVersion())),
+        "petsc4py": petsc4py.__version__,
+        "slepc4py": slepc4py.__version__,
+        "gmsh": gmsh.__version__,
+        "git_commit": _git_commit(),
+    }
+
+
+def _git_commit() -> str:
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(SOURCE_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(SOURCE_ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=5,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (commit + ("-dirty" if dirty else "")) if commit else "unknown"

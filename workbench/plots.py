@@ -1,0 +1,87 @@
+"""Plots in the spirit of the thesis's figures, with the references overlaid."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from workbench.outputs import write_atomic  # noqa: E402
+from workbench.references import radial  # noqa: E402
+
+
+def gather_profile(writer, comm) -> dict | None:
+    """Nodal R, r, J and stresses of the output fields, gathered on rank 0 (None elsewhere)."""
+    functions = writer.functions()
+    displacement, J, tau_rr, tau_hoop = functions
+    space = J.function_space
+    owned = space.dofmap.index_map.size_local
+    X = space.tabulate_dof_coordinates()[:owned]
+    u = displacement.x.array.reshape(-1, 3)[:owned]
+    local = {
+        "R": np.linalg.norm(X, axis=1),
+        "r": np.linalg.norm(X + u, axis=1),
+        "J": J.x.array[:owned].copy(),
+        "tau_rr": tau_rr.x.array[:owned].copy(),
+        "tau_hoop": tau_hoop.x.array[:owned].copy(),
+    }
+    gathered = comm.gather(local, root=0)
+    if comm.rank != 0:
+        return None
+    return {key: np.concatenate([part[key] for part in gathered]) for key in local}
+
+
+def _save(fig, path: Path) -> str:
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    write_atomic(path, tmp.read_bytes())
+    tmp.unlink()
+    return path.name
+
+
+def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonlinear) -> list[str]:
+    """Through-thickness profiles (Figs 2.6, 2.8, 2.9 and J) and the load curve."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    title = f"p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g}"
+    panels = [
+        (axes[0, 0], "R", profile["r"] - profile["R"], linear.Y, nonlinear.Y, linear.y - linear.Y, nonlinear.y - nonlinear.Y,
+         "reference radius R / R_I", "radial displacement (r - R) / R_I (Fig 2.6)"),
+        (axes[0, 1], "r", profile["tau_rr"], linear.y, nonlinear.y, linear.tau_rr, nonlinear.tau_rr,
+         "current radius r / R_I", "radial Cauchy stress / mu (Fig 2.8)"),
+        (axes[1, 0], "r", profile["tau_hoop"], linear.y, nonlinear.y, linear.tau_tt, nonlinear.tau_tt,
+         "current radius r / R_I", "hoop Cauchy stress / mu (Fig 2.9)"),
+        (axes[1, 1], "R", profile["J"], linear.Y, nonlinear.Y, linear.J, nonlinear.J,
+         "reference radius R / R_I", "J = det F (density ratio rho_0 / rho)"),
+    ]
+    for ax, abscissa, values, x_lin, x_nl, y_lin, y_nl, xlabel, ylabel in panels:
+        ax.plot(profile[abscissa], values, ".", ms=2, alpha=0.4, color="tab:blue", label="3D nodes")
+        ax.plot(x_nl, y_nl, "-", color="k", lw=1.5, label="1D nonlinear (2.98-2.100)")
+        ax.plot(x_lin, y_lin, "--", color="tab:red", lw=1.2, label="linear (2.117-2.119)")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    names = [_save(fig, directory / "inflation_profiles.png")]
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    p_hat = np.linspace(0, scene.pressure_ratio, 21)[1:]
+    nu, ratio = scene.material.poisson_ratio, scene.outer_ratio
+    ax.plot([0, *[radial.nonlinear_inflation(p, ratio, nu).inner_displacement for p in p_hat]], [0, *p_hat], "k-",
+            label="1D nonlinear")
+    ax.plot([0, *[radial.linear_inflation(p, ratio, nu).inner_displacement for p in p_hat]], [0, *p_hat], "--",
+            color="tab:red", label="linear (2.117)")
+    ax.plot(history.column("inner_radial_displacement"), history.column("pressure_ratio"), "o", color="tab:blue",
+            label="3D, converged steps")
+    ax.set_xlabel("inner radial displacement (r - R) / R_I")
+    ax.set_ylabel("p / mu")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title, fontsize=9)
+    names.append(_save(fig, directory / "load_curve.png"))
+    return names

@@ -1,0 +1,83 @@
+"""Scalar measures of a deformed shell, compiled once and allreduced on every call.
+
+Lengths are in units of R_I. A sector's integrals are scaled to the whole
+shell where the quantity is extensive (volumes); means need no scaling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import ufl
+
+from workbench import compat
+from workbench.discretisation import Discretisation
+
+
+@dataclass(frozen=True)
+class ShellMeasures:
+    """One evaluation of the measures, nondimensional (lengths / R_I)."""
+
+    inner_radial_displacement: float  # surface mean of (|x| - |X|) / R_I on the inner face
+    outer_radial_displacement: float
+    inner_spread: float  # RMS deviation of (|x| - |X|) / R_I about its mean, inner face
+    outer_spread: float
+    cavity_volume_ratio: float  # V / V_0 of the cavity
+    shell_volume_ratio: float  # current shell volume / reference, from int J dV
+    shell_volume_ratio_boundary: float  # the same from the deformed faces (divergence theorem)
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class Measures:
+    """Compiled functionals for the radial displacement, spread and volumes."""
+
+    def __init__(self, disc: Discretisation):
+        self._comm = disc.comm
+        ctx = disc.ctx
+        X = ufl.SpatialCoordinate(disc.shell.mesh)
+        x = X + ctx.u
+        F = ctx.F
+        self._radial = ufl.sqrt(ufl.dot(x, x)) - ufl.sqrt(ufl.dot(X, X))
+        self._mean = {face: compat.constant(disc.shell.mesh, 0.0) for face in ("inner", "outer")}
+        one = compat.constant(disc.shell.mesh, 1.0)
+        compile_ = compat.compile_form
+        self._area = {face: self._sum(compile_(one * ctx.ds_group(face))) for face in ("inner", "outer")}
+        self._radial_integral = {face: compile_(self._radial * ctx.ds_group(face)) for face in ("inner", "outer")}
+        self._deviation = {
+            face: compile_((self._radial - self._mean[face]) ** 2 * ctx.ds_group(face)) for face in ("inner", "outer")
+        }
+        # x . cof(F) N integrated over a face is 3 x the volume it bounds (symmetry planes add nothing).
+        flux = ufl.dot(x, ufl.det(F) * ufl.inv(F).T * ctx.N)
+        flux_reference = ufl.dot(X, ctx.N)
+        self._cavity = compile_(-flux / 3 * ctx.ds_group("inner"))
+        self._cavity_reference = self._sum(compile_(-flux_reference / 3 * ctx.ds_group("inner")))
+        self._enclosed = compile_(flux / 3 * (ctx.ds_group("inner") + ctx.ds_group("outer")))
+        self._shell_reference = self._sum(compile_(one * ctx.dx))
+        self._shell_current = compile_(ufl.det(F) * ctx.dx)
+
+    def _sum(self, form) -> float:
+        return compat.assemble_scalar(form, self._comm)
+
+    def evaluate(self) -> ShellMeasures:
+        mean, spread = {}, {}
+        for face in ("inner", "outer"):
+            mean[face] = self._sum(self._radial_integral[face]) / self._area[face]
+            self._mean[face].value = mean[face]
+            spread[face] = float(np.sqrt(max(self._sum(self._deviation[face]), 0.0) / self._area[face]))
+        return ShellMeasures(
+            inner_radial_displacement=mean["inner"],
+            outer_radial_displacement=mean["outer"],
+            inner_spread=spread["inner"],
+            outer_spread=spread["outer"],
+            cavity_volume_ratio=self._sum(self._cavity) / self._cavity_reference,
+            shell_volume_ratio=self._sum(self._shell_current) / self._shell_reference,
+            shell_volume_ratio_boundary=self._sum(self._enclosed) / self._shell_reference,
+        )
+
+    @property
+    def reference_shell_volume(self) -> float:
+        """Volume of the meshed sector in units of R_I^3 (discrete geometry)."""
+        return self._shell_reference

@@ -1,0 +1,52 @@
+"""Run one validated scene: output directory, study, summary, provenance."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from types import ModuleType
+
+from workbench.continuation import LoadSteppingError
+from workbench.outputs import RunOutput, provenance
+from workbench.scene import Scene
+
+
+def scene_numbers(scene: Scene) -> dict:
+    """The derived nondimensional values a run is stated in, with their SI scales."""
+    return {
+        "outer_ratio": scene.outer_ratio,
+        "thickness_ratio": scene.outer_ratio - 1.0,
+        "pressure_ratio": scene.pressure_ratio,
+        "beta": scene.material.beta,
+        "length_scale_m": scene.geometry.inner_radius,
+        "stress_scale_pa": scene.material.shear_modulus,
+        "time_scale_s": scene.time_scale,
+    }
+
+
+def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None) -> int:
+    """Run ``scene`` into ``directory``; 0 on success, 1 if the study failed (summary says why)."""
+    start = time.perf_counter()
+    out = RunOutput(directory, comm, quiet=quiet)
+    out.write_text("resolved_scene.toml", scene.to_toml())
+    out.write_json("provenance.json", provenance(comm, argv))
+    out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
+    summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size, "nondimensional": scene_numbers(scene)}
+    try:
+        summary.update(study.run(scene, out))
+        status = 0
+    except LoadSteppingError as error:
+        summary.update({"converged": False, "failure": str(error)})
+        out.log(f"error: {error}")
+        status = 1
+    summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=_max())
+    out.write_json("summary.json", summary)
+    out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")
+    out.log.close()
+    return status
+
+
+def _max():
+    from mpi4py import MPI
+
+    return MPI.MAX

@@ -1,0 +1,536 @@
+"""Scene files: the TOML description of one run, its schema, loader and validator.
+
+A scene file (``runs/*.toml``) has one table per section. The schema below is
+data: ``SECTIONS`` names the sections and ``FIELDS`` holds one row per key
+(dotted key, type, unit, default, checks, doc). The section dataclasses, the
+validator and the "Scene reference" documentation are all generated from those
+rows, so adding a key is adding one row, and adding a section is one
+``SECTIONS`` entry plus its rows.
+
+Plain numbers are SI base units. Nondimensional values (``material.beta``,
+``outer_ratio``, ``pressure_ratio``) are derived from the inputs and reported,
+never read from the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import operator
+import re
+import tomllib
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+
+class SceneError(ValueError):
+    """An invalid scene file or override; ``str(err)`` is one line naming the file and the key."""
+
+
+def _error(source: str, where: str, reason: str) -> SceneError:
+    return SceneError(f"{source}: {where}: {reason}")
+
+
+class _Reject(Exception):
+    """A value failed its field's type or checks; the message is the reason."""
+
+
+class _Sentinel:
+    """A default that is not a value; its text is what the reference shows."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+REQUIRED = _Sentinel("required")
+FILE_STEM = _Sentinel("file stem")
+
+
+def _with_unit(value: Any, unit: str) -> str:
+    return f"{value!r}" if unit in ("", "1") else f"{value!r} {unit}"
+
+
+_OPS: dict[str, tuple[Callable[[Any, Any], bool], str]] = {
+    ">": (operator.gt, "greater than"),
+    ">=": (operator.ge, "at least"),
+    "<": (operator.lt, "less than"),
+    "<=": (operator.le, "at most"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Bound:
+    """``value <op> ref``: ref is a number, or the dotted key of an earlier field."""
+
+    op: str
+    ref: float | str
+
+    def describe(self) -> str:
+        """The bound as the reference shows it, e.g. ``> 0``."""
+        ref = f"`{self.ref}`" if isinstance(self.ref, str) else repr(self.ref)
+        return f"{self.op} {ref}"
+
+    def violation(self, value: Any, values: dict[str, Any], unit: str) -> str | None:
+        """Why value breaks the bound, or None; values holds the fields checked so far."""
+        test, words = _OPS[self.op]
+        if isinstance(self.ref, str):
+            limit = values[self.ref]
+            target = f"{self.ref} ({_with_unit(limit, unit)})"
+        else:
+            limit = self.ref
+            target = repr(limit)
+        return None if test(value, limit) else f"must be {words} {target}, got {value!r}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Pattern:
+    """A text value must match regex in full; text says so in words."""
+
+    regex: str
+    text: str
+
+    def describe(self) -> str:
+        """The rule as the reference shows it."""
+        return self.text
+
+    def violation(self, value: str, values: dict[str, Any], unit: str) -> str | None:
+        """Why value does not match, or None."""
+        return None if re.fullmatch(self.regex, value) else f"must be {self.text}, got {value!r}"
+
+
+def gt(ref: float | str) -> Bound:
+    """value > ref."""
+    return Bound(">", ref)
+
+
+def ge(ref: float | str) -> Bound:
+    """value >= ref."""
+    return Bound(">=", ref)
+
+
+def lt(ref: float | str) -> Bound:
+    """value < ref."""
+    return Bound("<", ref)
+
+
+def le(ref: float | str) -> Bound:
+    """value <= ref."""
+    return Bound("<=", ref)
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    """One key of the schema. kind is float, int, bool, str, or a tuple of allowed values."""
+
+    key: str
+    kind: type | tuple[Any, ...]
+    unit: str
+    default: Any
+    checks: tuple[Bound | Pattern, ...]
+    doc: str
+
+    @property
+    def section(self) -> str:
+        """The table the key lives in."""
+        return self.key.partition(".")[0]
+
+    @property
+    def name(self) -> str:
+        """The key inside its table; also the dataclass attribute name."""
+        return self.key.partition(".")[2]
+
+    @property
+    def type(self) -> type:
+        """The Python type of the value."""
+        return type(self.kind[0]) if isinstance(self.kind, tuple) else self.kind
+
+
+def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
+           *checks: Bound | Pattern, doc: str) -> Field:
+    return Field(key, kind, unit, default, checks, doc)
+
+
+# ---------------------------------------------------------------- the schema
+
+STUDY_TYPES: tuple[str, ...] = ("inflation",)
+
+SECTIONS: dict[str, str] = {
+    "scene": "What the run is called and what it is for.",
+    "geometry": "The undeformed shell: the region between two concentric spheres, and its mesh.",
+    "material": "The shell's constitutive model and constants.",
+    "load": "What is applied to the shell.",
+    "study": "Which study runs, and how the load is stepped.",
+    "solver": "Discretisation and the Newton solver.",
+    "output": "What the run writes, and where.",
+}
+
+_NAME = Pattern(r"[^/\\.][^/\\]*", "a plain name (not empty, no `/` or `\\`, not starting with `.`)")
+
+FIELDS: tuple[Field, ...] = (
+    _field("scene.name", str, "", FILE_STEM, _NAME, doc="name of the run; results go to `results/<scene.name>` by default"),
+    _field("scene.description", str, "", "", doc="free text: what the scene is for"),
+    _field("geometry.inner_radius", float, "m", REQUIRED, gt(0), doc="inner radius R_I of the undeformed shell"),
+    _field("geometry.outer_radius", float, "m", REQUIRED, gt("geometry.inner_radius"), doc="outer radius R_O of the undeformed shell"),
+    _field("geometry.sector", ("octant", "full"), "", "octant", doc="mesh one octant (with symmetry conditions) or the full sphere"),
+    _field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic"),
+    _field("geometry.geometric_order", (1, 2), "1", 2, doc="polynomial order of the cell geometry (2: curved cells)"),
+    _field("geometry.cell", ("tetrahedron",), "", "tetrahedron", doc="cell type of the mesh"),
+    _field("material.model", ("neo-hookean",), "", "neo-hookean", doc="hyperelastic model of the shell"),
+    _field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ"),
+    _field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν"),
+    _field("material.density", float, "kg/m^3", REQUIRED, gt(0), doc="mass density ρ of the shell"),
+    _field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates"),
+    _field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
+    _field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
+    _field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
+    _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
+    _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
+    _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
+    _field("solver.line_search", ("basic", "bt", "l2"), "", "basic",
+           doc="PETSc SNES line search; basic = full Newton steps, with load cutback on failure (bt damps thin shells to ~25 iterations a step)"),
+    _field("solver.rtol", float, "1", 1e-9, gt(0), lt(1), doc="relative tolerance on the residual norm"),
+    _field("solver.atol", float, "1", 1e-11, gt(0), doc="absolute tolerance on the nondimensional residual norm"),
+    _field("solver.max_iterations", int, "1", 25, ge(1), doc="Newton iterations allowed per load step"),
+    _field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
+    _field("output.fields", bool, "", True, doc="write the solution fields"),
+    _field("output.plots", bool, "", True, doc="write the plots"),
+)
+
+_BY_KEY: dict[str, Field] = {f.key: f for f in FIELDS}
+
+# Derived values: dotted attribute of Scene, unit, meaning. Reported, never inputs.
+DERIVED: tuple[tuple[str, str, str], ...] = (
+    ("material.beta", "1", "ν/(1−2ν) = λ/(2μ)"),
+    ("outer_ratio", "1", "R_O/R_I"),
+    ("pressure_ratio", "1", "p/μ"),
+    ("time_scale", "s", "sqrt(ρ R_I²/μ), the inertial time scale"),
+    ("thickness", "m", "R_O − R_I, the shell thickness"),
+)
+
+
+# ------------------------------------------------------- generated dataclasses
+
+def _section_class(section: str, **namespace: Any) -> type:
+    rows = [(f.name, f.type) for f in FIELDS if f.section == section]
+    cls = dataclasses.make_dataclass(section.title(), rows, frozen=True, namespace=namespace)
+    cls.__module__ = __name__
+    cls.__doc__ = SECTIONS[section]
+    return cls
+
+
+def _beta(material: Any) -> float:
+    """ν/(1−2ν) = λ/(2μ), dimensionless."""
+    return material.poisson_ratio / (1 - 2 * material.poisson_ratio)
+
+
+_CLASSES: dict[str, type] = {
+    section: _section_class(section, **({"beta": property(_beta)} if section == "material" else {}))
+    for section in SECTIONS
+    if section != "scene"
+}
+Geometry = _CLASSES["geometry"]
+Material = _CLASSES["material"]
+Load = _CLASSES["load"]
+Study = _CLASSES["study"]
+Solver = _CLASSES["solver"]
+Output = _CLASSES["output"]
+
+
+class _SceneMethods:
+    """Derived values and serialisation of a Scene."""
+
+    @property
+    def outer_ratio(self) -> float:
+        """R_O/R_I, dimensionless."""
+        return self.geometry.outer_radius / self.geometry.inner_radius
+
+    @property
+    def pressure_ratio(self) -> float:
+        """p/μ, dimensionless."""
+        return self.load.inner_pressure / self.material.shear_modulus
+
+    @property
+    def time_scale(self) -> float:
+        """sqrt(ρ R_I²/μ) in s."""
+        return math.sqrt(self.material.density * self.geometry.inner_radius**2 / self.material.shear_modulus)
+
+    @property
+    def thickness(self) -> float:
+        """R_O − R_I in m."""
+        return self.geometry.outer_radius - self.geometry.inner_radius
+
+    @property
+    def output_dir(self) -> Path:
+        """output.directory, or results/<name> when it is empty (relative to the working directory)."""
+        return Path(self.output.directory) if self.output.directory else Path("results") / self.name
+
+    def derived(self) -> dict[str, float]:
+        """The DERIVED values by dotted name, for reporting."""
+        return {key: operator.attrgetter(key)(self) for key, _, _ in DERIVED}
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The fully resolved scene, every default filled, in the file's nested layout."""
+        out = {"scene": {f.name: getattr(self, f.name) for f in FIELDS if f.section == "scene"}}
+        out.update({section: dataclasses.asdict(getattr(self, section)) for section in _CLASSES})
+        return out
+
+    def to_toml(self) -> str:
+        """to_dict() as TOML, headed by comments giving the source and the derived values."""
+        header = [f"# Resolved scene from {self.source}: every default filled in.",
+                  "# Derived values (reported, not inputs):"]
+        header += [f"#   {key} = {value:.6g}{'' if unit == '1' else ' ' + unit}  ({meaning})"
+                   for (key, unit, meaning), value in zip(DERIVED, self.derived().values())]
+        return "\n".join(header) + "\n\n" + tomli_w.dumps(self.to_dict())
+
+
+Scene = dataclasses.make_dataclass(
+    "Scene",
+    [(f.name, f.type) for f in FIELDS if f.section == "scene"]
+    + [(section, cls) for section, cls in _CLASSES.items()]
+    + [("source", Path, dataclasses.field(compare=False))],
+    bases=(_SceneMethods,),
+    frozen=True,
+)
+Scene.__module__ = __name__
+Scene.__doc__ = (
+    "A validated scene: the [scene] keys as attributes (name, description), one frozen "
+    "dataclass per other section (geometry, material, ...), and source, the file it came "
+    "from (ignored by ==)."
+)
+
+
+# ------------------------------------------------------------------ messages
+
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, int):
+        return f"integer {value}"
+    if isinstance(value, float):
+        return f"float {value!r}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    return f"{type(value).__name__} {value}"
+
+
+def _did_you_mean(matches: Sequence[str]) -> str:
+    return f" (did you mean {matches[0]}?)" if matches else ""
+
+
+def _suggest_key(key: str) -> str:
+    section, _, name = key.rpartition(".")
+    same_name = [f.key for f in FIELDS if f.name == name]
+    in_section = difflib.get_close_matches(name, [f.name for f in FIELDS if f.section == section], n=1)
+    anywhere = difflib.get_close_matches(key, list(_BY_KEY), n=1)
+    return _did_you_mean(same_name or [f"{section}.{m}" for m in in_section] or anywhere)
+
+
+def _suggest_section(section: str) -> str:
+    same_name = [f.key for f in FIELDS if f.name == section]
+    return _did_you_mean(same_name or difflib.get_close_matches(section, list(SECTIONS), n=1))
+
+
+_NUMBER_WITH_UNIT = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*")
+_PREFIXES = {"": 1.0, "G": 1e9, "M": 1e6, "k": 1e3, "c": 1e-2, "m": 1e-3,
+             "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "n": 1e-9}
+
+
+def _unit_hint(value: Any, unit: str) -> str:
+    """A hint for a number written as text, e.g. '20 MPa' where Pa is expected."""
+    match = isinstance(value, str) and _NUMBER_WITH_UNIT.fullmatch(value)
+    if not match:
+        return ""
+    number, written = float(match[1]), match[2]
+    if not written:
+        return "; write the number without quotes"
+    units = "dimensionless" if unit == "1" else unit
+    prefix = written.removesuffix(unit) if unit != "1" and written.endswith(unit) else None
+    if prefix in _PREFIXES:
+        return f"; plain numbers are SI base units ({units}), so write {number * _PREFIXES[prefix]:.12g}"
+    return f"; plain numbers are SI base units ({units}), so convert and drop the unit"
+
+
+def _not_a_table(source: str, section: str, value: Any) -> SceneError:
+    return _error(source, section, f"expected a table [{section}], got {_describe(value)}")
+
+
+# ---------------------------------------------------------------- validation
+
+def _convert(field: Field, value: Any) -> Any:
+    """value as the field's Python type, or raise _Reject."""
+    expected = field.type
+    if expected is float:
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            what = "a number" if field.unit == "1" else f"a number in {field.unit}"
+            raise _Reject(f"expected {what}, got {_describe(value)}{_unit_hint(value, field.unit)}")
+        if not math.isfinite(value):
+            raise _Reject(f"must be a finite number, got {value!r}")
+        value = float(value)
+    elif expected is int:
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise _Reject(f"expected an integer, got {_describe(value)}{_unit_hint(value, field.unit)}")
+        value = int(value)
+    elif not isinstance(value, expected):
+        noun = {bool: "true or false", str: "a string"}[expected]
+        raise _Reject(f"expected {noun}, got {_describe(value)}")
+    if isinstance(field.kind, tuple) and value not in field.kind:
+        close = difflib.get_close_matches(value, field.kind, n=1) if isinstance(value, str) else []
+        allowed = ", ".join(map(repr, field.kind))
+        raise _Reject(f"must be one of {allowed}, got {value!r}{_did_you_mean([repr(c) for c in close])}")
+    return value
+
+
+def _check_structure(raw: dict[str, Any], source: str) -> None:
+    for section, table in raw.items():
+        if section not in SECTIONS:
+            raise _error(source, section, f"unknown section{_suggest_section(section)}")
+        if not isinstance(table, dict):
+            raise _not_a_table(source, section, table)
+        for name in table:
+            key = f"{section}.{name}"
+            if key not in _BY_KEY:
+                raise _error(source, key, f"unknown key{_suggest_key(key)}")
+
+
+def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[str, Any]:
+    """Every field's value by dotted key: given values converted, defaults filled, all checked."""
+    values: dict[str, Any] = {}
+    for field in FIELDS:
+        table = raw.get(field.section, {})
+        try:
+            if field.name in table:
+                value = _convert(field, table[field.name])
+            elif field.default is REQUIRED:
+                raise _error(source, field.section, f"missing required key {field.key}")
+            elif field.default is FILE_STEM:
+                value = Path(source).stem
+            else:
+                value = field.default
+            for check in field.checks:
+                if reason := check.violation(value, values, field.unit):
+                    raise _Reject(reason)
+        except _Reject as reject:
+            origin = f" (from override {origins[field.key]!r})" if field.key in origins else ""
+            raise _error(source, field.key, f"{reject}{origin}") from None
+        values[field.key] = value
+    return values
+
+
+def _override_value(text: str, field: Field) -> Any:
+    """The value of a key=value override: TOML if it parses, else the bare text."""
+    try:
+        parsed = tomllib.loads(f"v = {text}")
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+    if set(parsed) != {"v"} or (field.type is str and not isinstance(parsed["v"], str)):
+        return text.strip()
+    return parsed["v"]
+
+
+def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str],
+                     source: str) -> tuple[dict[str, Any], dict[str, str]]:
+    """A copy of raw with the overrides set, and the override text by dotted key."""
+    raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    origins: dict[str, str] = {}
+    for text in overrides:
+        key, sep, value = text.partition("=")
+        key = key.strip()
+        if not sep:
+            raise _error(source, f"override {text!r}", "expected key=value")
+        field = _BY_KEY.get(key)
+        if field is None:
+            raise _error(source, f"override {text!r}", f"unknown key {key}{_suggest_key(key)}")
+        table = raw.setdefault(field.section, {})
+        if not isinstance(table, dict):
+            raise _not_a_table(source, field.section, table)
+        table[field.name] = _override_value(value, field)
+        origins[key] = text
+    return raw, origins
+
+
+# ---------------------------------------------------------------- public API
+
+def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
+                    overrides: Sequence[str] = ()) -> Scene:
+    """Validate a parsed scene (nested tables, as from tomllib) after applying key=value overrides."""
+    if not isinstance(raw, dict):
+        raise SceneError(f"{source}: expected a table of sections, got {_describe(raw)}")
+    raw, origins = _apply_overrides(raw, overrides, source)
+    _check_structure(raw, source)
+    values = _resolve(raw, source, origins)
+    sections = {
+        section: cls(**{f.name: values[f.key] for f in FIELDS if f.section == section})
+        for section, cls in _CLASSES.items()
+    }
+    top = {f.name: values[f.key] for f in FIELDS if f.section == "scene"}
+    return Scene(**top, **sections, source=Path(source))
+
+
+def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
+    """Read, override and validate a scene file; raise SceneError with a one-line message."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{source}: no such scene file") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{source}: not UTF-8 text") from None
+    except OSError as exc:
+        raise SceneError(f"{source}: cannot read: {exc.strerror}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
+    return scene_from_dict(raw, source, overrides)
+
+
+def _toml_value(value: Any) -> str:
+    return tomli_w.dumps({"v": value}).partition("=")[2].strip()
+
+
+def _allowed(field: Field) -> str:
+    if isinstance(field.kind, tuple):
+        return ", ".join(f"`{_toml_value(v)}`" for v in field.kind)
+    if field.type is bool:
+        return "`true`, `false`"
+    rules = " and ".join(check.describe() for check in field.checks)
+    return rules or {float: "any finite number", int: "any integer", str: "any text"}[field.type]
+
+
+def _default(field: Field) -> str:
+    return repr(field.default) if isinstance(field.default, _Sentinel) else f"`{_toml_value(field.default)}`"
+
+
+_PREAMBLE = """\
+Scene files (`runs/*.toml`) are TOML with the tables below; any other table or key is an error.
+Plain numbers are SI base units (m, Pa, kg/m^3, s; unit `1` means dimensionless), so write
+`20e6`, not `"20 MPa"`. Nondimensional values are derived from these inputs and reported,
+never assumed. Any key can be overridden with `--set section.key=value`; the value is read as
+TOML, or as bare text if it is not valid TOML, and is validated like the file."""
+
+
+def reference_markdown() -> str:
+    """The "Scene reference" documentation, generated from the schema."""
+    lines = ["## Scene reference", "", _PREAMBLE, ""]
+    for section, doc in SECTIONS.items():
+        lines += [f"### [{section}]", "", doc, "",
+                  "| Key | Unit | Default | Allowed | Meaning |", "|---|---|---|---|---|"]
+        lines += [f"| `{f.key}` | {f.unit or '—'} | {_default(f)} | {_allowed(f)} | {f.doc} |"
+                  for f in FIELDS if f.section == section]
+        lines.append("")
+    lines += ["### Derived values", "",
+              "Computed from the inputs and reported by every run (attributes of the loaded scene).", "",
+              "| Name | Unit | Meaning |", "|---|---|---|"]
+    lines += [f"| `{key}` | {unit} | {meaning} |" for key, unit, meaning in DERIVED]
+    return "\n".join(lines) + "\n"

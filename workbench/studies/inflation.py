@@ -1,0 +1,205 @@
+"""Quasistatic inflation of a shell by a follower inner pressure (thesis 2.2-2.4, 2.6).
+
+The pressure is ramped from zero to the scene's value by SNES Newton solves
+with cutback. The converged state is compared with the linearised solution
+(2.117)-(2.119) and the nonlinear spherically symmetric solution of
+(2.98)-(2.100), both computed without DOLFINx.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from forms import residual
+from forms.loads import FollowerPressure
+from forms.material import NeoHookean
+from geometry.shell import build_shell
+from workbench import compat, plots
+from workbench.continuation import Step, step_load
+from workbench.discretisation import Discretisation, discretise
+from workbench.fields import FieldWriter
+from workbench.nonlinear import LinearSolver, NewtonSettings, NewtonSolver, Timings
+from workbench.outputs import Log, RunOutput
+from workbench.quantities import Measures
+from workbench.references import radial
+from workbench.scene import Scene
+
+RESULT_KEYS = ("inner_radial_displacement", "outer_radial_displacement")
+
+
+def newton_settings(scene: Scene) -> NewtonSettings:
+    """The scene's [solver] section as Newton settings."""
+    s = scene.solver
+    return NewtonSettings(
+        rtol=s.rtol,
+        atol=s.atol,
+        max_iterations=s.max_iterations,
+        line_search=s.line_search,
+        linear_solver=LinearSolver(s.linear_solver),
+        quadrature_degree=s.quadrature_degree,
+    )
+
+
+def mesh_scene(scene: Scene, comm):
+    """The scene's shell mesh, lengths in units of R_I."""
+    g = scene.geometry
+    mesh_size = g.mesh_size / g.inner_radius if g.mesh_size else None
+    return build_shell(comm, scene.outer_ratio, sector=g.sector, mesh_size=mesh_size, geometric_order=g.geometric_order)
+
+
+@dataclass
+class InflationProblem:
+    """A discretised shell under a follower inner pressure, ready to ramp."""
+
+    scene: Scene
+    disc: Discretisation
+    material: NeoHookean
+    pressure: object  # dolfinx Constant: p/mu currently applied
+    solver: NewtonSolver
+    timings: Timings
+    mesh_seconds: float
+    steps: list[Step] = field(default_factory=list)
+
+    def ramp(self, log: Log, on_step: Callable[[Step], None] = lambda step: None) -> list[Step]:
+        """Step the pressure to the scene's value (raises LoadSteppingError if it cannot)."""
+        target = self.scene.pressure_ratio
+
+        def set_load(factor: float) -> None:
+            self.pressure.value = factor * target
+
+        def report(step: Step) -> None:
+            rep = step.report
+            log(f"  p/mu = {step.load_factor * target:.6g}: {rep.iterations} Newton iterations, "
+                f"|R| = {rep.residual_norm:.2e}, min det F = {rep.min_det_F:.4f}, {rep.seconds:.2f} s")
+            on_step(step)
+
+        self.steps = step_load(
+            self.solver,
+            set_load,
+            steps=self.scene.study.load_steps,
+            max_cutbacks=self.scene.study.max_cutbacks,
+            on_step=report,
+            describe=lambda lam: f"p/mu = {lam * target:.6g}",
+            hint="near the limit pressure of the shell pressure control has no solution",
+        )
+        return self.steps
+
+
+def setup(scene: Scene, comm, log: Log) -> InflationProblem:
+    """Mesh, discretise and compile the inflation problem of ``scene``."""
+    start = time.perf_counter()
+    shell = mesh_scene(scene, comm)
+    mesh_seconds = time.perf_counter() - start
+    r = shell.report
+    log(f"mesh: {r.sector}, {r.cells} cells of order {r.geometric_order}, h = {r.mesh_size:.3g} R_I, "
+        f"{r.elements_through_thickness:.2f} elements through the thickness, "
+        f"min quality {r.min_quality:.2f} ({mesh_seconds:.1f} s)")
+    disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
+    material = NeoHookean(scene.material.beta)
+    pressure = compat.constant(shell.mesh, 0.0)
+    timings = Timings()
+    terms = (material, FollowerPressure("inner", pressure))
+    solver = NewtonSolver(residual(terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings)
+    log(f"P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
+        f"forms compiled in {timings.compile:.1f} s")
+    return InflationProblem(scene, disc, material, pressure, solver, timings, mesh_seconds)
+
+
+def validate(scene: Scene) -> None:
+    """Cheap physical checks before any output: the load must be below the limit pressure."""
+    check_below_limit(scene)
+
+
+def check_below_limit(scene: Scene) -> tuple[float, float]:
+    """(p_max/mu, inner stretch there) from 1D; refuse a pressure-controlled load above it."""
+    p_max, stretch = radial.limit_pressure(scene.outer_ratio, scene.material.poisson_ratio)
+    if scene.pressure_ratio >= p_max:
+        raise ValueError(
+            f"load.inner_pressure: p/mu = {scene.pressure_ratio:.4g} is at or above the limit pressure "
+            f"p_max/mu = {p_max:.4g} of this shell (reached at inner stretch {stretch:.3f}); under pressure "
+            f"control no equilibrium exists past it. Lower the pressure below {p_max * scene.material.shear_modulus:.4g} Pa"
+        )
+    return p_max, stretch
+
+
+def references(scene: Scene) -> dict:
+    """Linear (2.117) and nonlinear 1D (2.98-2.100) inner and outer displacements."""
+    args = (scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
+    linear = radial.linear_inflation(*args)
+    nonlinear = radial.nonlinear_inflation(*args)
+    return {
+        "linear": _radial_results(linear),
+        "radial_1d": _radial_results(nonlinear),
+        "_states": (linear, nonlinear),
+    }
+
+
+def _radial_results(state: radial.RadialState) -> dict:
+    return {"inner_radial_displacement": state.inner_displacement, "outer_radial_displacement": state.outer_displacement}
+
+
+def relative_errors(results: dict, reference: dict) -> dict:
+    return {key: abs(results[key] - reference[key]) / abs(reference[key]) for key in RESULT_KEYS}
+
+
+def run(scene: Scene, out: RunOutput) -> dict:
+    """The inflation study; returns the study's part of summary.json."""
+    comm, log = out.comm, out.log
+    p_max, limit_stretch = check_below_limit(scene)
+    refs = references(scene)
+    problem = setup(scene, comm, log)
+    measures = Measures(problem.disc)
+    history = out.history()
+    mass_kg = scene.material.density * scene.geometry.inner_radius ** 3 * measures.reference_shell_volume * problem.disc.sector_copies
+
+    def record(step: Step) -> None:
+        m = measures.evaluate()
+        history.append({
+            "step": len(history.rows) + 1,
+            "pressure_ratio": step.load_factor * scene.pressure_ratio,
+            "pressure_pa": step.load_factor * scene.load.inner_pressure,
+            **m.as_dict(),
+            # mass = mean current density (rho_0 V_0 / int J dV) x current volume bounded by the deformed faces
+            "shell_mass_kg": mass_kg * m.shell_volume_ratio_boundary / m.shell_volume_ratio,
+            "newton_iterations": step.report.iterations,
+            "cutbacks": step.cutbacks,
+        })
+
+    problem.ramp(log, record)
+    final = measures.evaluate()
+    results = {
+        "pressure_ratio": scene.pressure_ratio,
+        **{key: getattr(final, key) for key in RESULT_KEYS},
+        "inner_spread": final.inner_spread,
+        "outer_spread": final.outer_spread,
+        "cavity_volume_ratio": final.cavity_volume_ratio,
+        "inner_radial_displacement_m": final.inner_radial_displacement * scene.geometry.inner_radius,
+        "outer_radial_displacement_m": final.outer_radial_displacement * scene.geometry.inner_radius,
+        "shell_mass_kg": history.rows[-1]["shell_mass_kg"],
+        "limit_pressure_ratio_1d": p_max,
+    }
+    linear_state, nonlinear_state = refs.pop("_states")
+    errors = {name: relative_errors(results, ref) for name, ref in refs.items()}
+    log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: "
+        f"1D nonlinear {refs['radial_1d']['inner_radial_displacement']:.6g} (error {errors['radial_1d']['inner_radial_displacement']:.2e}), "
+        f"linear {refs['linear']['inner_radial_displacement']:.6g} (error {errors['linear']['inner_radial_displacement']:.2e})")
+    files = []
+    if scene.output.fields:
+        writer = FieldWriter(problem.disc, problem.material, out.directory)
+        files += writer.write()
+    if scene.output.plots:
+        profile = plots.gather_profile(writer if scene.output.fields else FieldWriter(problem.disc, problem.material, out.directory), comm)
+        if comm.rank == 0:
+            files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
+    return {
+        "converged": True,
+        "dofs": problem.disc.dofs,
+        "mesh": problem.disc.shell.report.as_dict(),
+        "results": results,
+        "reference": refs,
+        "error": errors,
+        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict()},
+        "files": files,
+    }
