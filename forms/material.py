@@ -29,7 +29,11 @@ class NeoHookean:
     def strain_energy(self, F):
         """W/mu as a UFL expression of the deformation gradient."""
         J = ufl.det(F)
-        return 0.5 * (ufl.tr(F * F.T) - 3) + (J ** (-2 * self.beta) - 1) / (2 * self.beta)
+        if self.beta == 0.0:  # nu = 0: the limit of (J^(-2 beta) - 1) / (2 beta) is -ln J
+            volumetric = -ufl.ln(J)
+        else:
+            volumetric = (J ** (-2 * self.beta) - 1) / (2 * self.beta)
+        return 0.5 * (ufl.tr(F * F.T) - 3) + volumetric
 
     def first_piola(self, F):
         """P/mu = dW/dF, by differentiation of the energy (2.61)."""

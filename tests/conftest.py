@@ -1,0 +1,46 @@
+"""Shared helpers: run a scene in-process or as a command, and read its summary."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+REPO = Path(__file__).resolve().parents[1]
+WORKBENCH = [sys.executable, "-m", "workbench"]
+HEADLINE = REPO / "runs" / "inflation.toml"
+
+logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
+
+
+def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEADLINE) -> dict:
+    """Run a scene through the same path as `workbench run`; return its summary."""
+    from workbench.runner import run_scene
+    from workbench.scene import load_scene
+    from workbench.studies import study_module
+
+    scene = load_scene(scene_file, ["output.plots=false", "output.fields=false", *overrides])
+    study = study_module(scene.study.type)
+    study.validate(scene)
+    out = tmp_path / "out"
+    run_scene(scene, study, out, MPI.COMM_WORLD, quiet=True, argv=["pytest"])
+    return json.loads((out / "summary.json").read_text())
+
+
+def command(args: list[str], ranks: int = 1, timeout: float = 600) -> subprocess.CompletedProcess:
+    """Run `python -m workbench ARGS`, under mpirun when ranks > 1."""
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
+    return subprocess.run(prefix + WORKBENCH + args, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+
+
+@pytest.fixture
+def headline():
+    return HEADLINE
