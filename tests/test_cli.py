@@ -1,0 +1,82 @@
+"""The command line rejects bad input quickly, with the field named, and writes nothing."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from conftest import HEADLINE, REPO, command
+
+GOOD = HEADLINE.read_text()
+
+
+def _bad_scenes():
+    yield "unknown key", GOOD.replace("density = 1100", "density = 1100\ncolour = 3"), "material.colour"
+    yield "unit in a string", GOOD.replace("shear_modulus = 20e6", 'shear_modulus = "20 MPa"'), "material.shear_modulus"
+    yield "nu out of range", GOOD.replace("poisson_ratio = 0.48", "poisson_ratio = 0.5"), "material.poisson_ratio"
+    yield "R_O <= R_I", GOOD.replace("outer_radius = 1.02e-6", "outer_radius = 0.9e-6"), "geometry.outer_radius"
+    yield "wrong type", GOOD.replace('sector = "octant"', "sector = 8"), "geometry.sector"
+    yield "broken TOML", GOOD.replace("[load]", "[load"), "line"
+
+
+@pytest.mark.parametrize("subcommand", ["check", "run"])
+@pytest.mark.parametrize("label, text, field", list(_bad_scenes()), ids=[case[0] for case in _bad_scenes()])
+def test_bad_scene_is_rejected_with_the_field_named(tmp_path, subcommand, label, text, field):
+    """Each kind of bad input gets a one-line error naming the field, exit 2, within seconds, no output."""
+    scene = tmp_path / "bad.toml"
+    scene.write_text(text)
+    out = tmp_path / "out"
+    extra = ["--out", str(out)] if subcommand == "run" else []
+    start = time.perf_counter()
+    result = command([subcommand, str(scene), *extra])
+    assert time.perf_counter() - start < 20  # includes the interpreter and DOLFINx import
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--set", "material.poison_ratio=0.4"], "material.poisson_ratio"),
+    (["--set", "material.density=-1"], "material.density"),
+])
+def test_bad_override_is_rejected(args, field):
+    """--set is validated like the file: a misspelt key gets a suggestion, a bad value its field."""
+    result = command(["check", str(HEADLINE), *args])
+    assert result.returncode == 2 and field in result.stderr
+
+
+def test_missing_scene_file():
+    result = command(["check", str(REPO / "runs" / "no_such_scene.toml")])
+    assert result.returncode == 2 and "no_such_scene.toml" in result.stderr
+
+
+def test_check_reports_derived_values():
+    """check states the nondimensional numbers a run will be stated in."""
+    result = command(["check", str(HEADLINE)])
+    assert result.returncode == 0
+    assert "p/mu = 0.01" in result.stdout and "R_O/R_I = 1.02" in result.stdout
+
+
+def test_rerun_moves_the_previous_run_aside(tmp_path):
+    """A rerun never mixes files: the earlier run's directory becomes <dir>.previous."""
+    out = tmp_path / "out"
+    args = ["run", str(HEADLINE), "--out", str(out), "--quiet", "--set", "geometry.mesh_size=1.2e-7",
+            "--set", "study.load_steps=1", "--set", "load.inner_pressure=2e4"]
+    assert command(args).returncode == 0
+    (out / "stale.txt").write_text("from the first run")
+    assert command(args).returncode == 0
+    assert not (out / "stale.txt").exists()
+    assert (tmp_path / "out.previous" / "stale.txt").exists()
+    expected = {"summary.json", "resolved_scene.toml", "provenance.json", "history.csv", "history.h5",
+                "run.log", "fields.xdmf", "fields.h5", "inflation_profiles.png", "load_curve.png"}
+    assert expected <= {p.name for p in out.iterdir()}
+
+
+def test_readme_carries_the_scene_reference():
+    """The README's Scene reference is generated from the schema, so it cannot drift from it."""
+    from workbench.scene import reference_markdown
+
+    assert reference_markdown().strip() in (REPO / "README.md").read_text()
