@@ -11,13 +11,7 @@ from dataclasses import dataclass
 import ufl
 
 from forms.context import FormContext
-
-
-def beta_from_poisson(nu: float) -> float:
-    """Blatz's exponent beta = nu / (1 - 2 nu); its small-strain Lame lambda is 2 beta mu."""
-    if not -1.0 < nu < 0.5:
-        raise ValueError(f"Poisson ratio must lie in (-1, 0.5), got {nu}")
-    return nu / (1.0 - 2.0 * nu)
+from forms.parameters import beta_from_poisson  # noqa: F401  (re-exported)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import dolfinx.fem
 import dolfinx.fem.petsc
 import dolfinx.io
 import dolfinx.io.gmshio
+import dolfinx.la
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -138,6 +139,10 @@ def owned_size(space) -> int:
 
 def global_size(space) -> int:
     return space.dofmap.index_map.size_global * space.dofmap.index_map_bs
+
+
+def orthonormalize(vectors: list) -> None:
+    dolfinx.la.orthonormalize(vectors)
 
 
 def scatter_forward(function) -> None:

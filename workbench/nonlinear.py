@@ -33,7 +33,11 @@ class LinearSolver:
     name: str = "mumps"
     rtol: float = 1e-10  # for the iterative choice only
 
-    def configure(self, ksp: PETSc.KSP, near_nullspace: PETSc.NullSpace | None = None) -> None:
+    @property
+    def needs_near_nullspace(self) -> bool:
+        return self.name == "gmres-gamg"
+
+    def configure(self, ksp: PETSc.KSP) -> None:
         pc = ksp.getPC()
         if self.name in ("mumps", "superlu_dist"):
             ksp.setType("preonly")
@@ -119,6 +123,8 @@ class NewtonSolver:
         self.snes.setMaxLinearSolveFailures(1)
         self.snes.setFromOptions()
         settings.linear_solver.configure(self.snes.getKSP())
+        if settings.linear_solver.needs_near_nullspace:
+            self._A.setNearNullSpace(rigid_body_modes(u.function_space, self._b))
 
     def _assemble_residual(self, snes, x: PETSc.Vec, b: PETSc.Vec) -> None:
         start = time.perf_counter()
@@ -168,6 +174,23 @@ class NewtonSolver:
             min_det_F=min_det,
             seconds=elapsed,
         )
+
+
+def rigid_body_modes(V, template: PETSc.Vec) -> PETSc.NullSpace:
+    """The six rigid-body modes of a vector space: GAMG's near null space for elasticity."""
+    owned = V.dofmap.index_map.size_local
+    x = V.tabulate_dof_coordinates()[:owned]
+    modes = [template.duplicate() for _ in range(6)]
+    columns = [np.zeros((owned, 3)) for _ in range(6)]
+    for axis in range(3):
+        columns[axis][:, axis] = 1.0
+    columns[3][:, 0], columns[3][:, 1] = -x[:, 1], x[:, 0]
+    columns[4][:, 1], columns[4][:, 2] = -x[:, 2], x[:, 1]
+    columns[5][:, 2], columns[5][:, 0] = -x[:, 0], x[:, 2]
+    for mode, column in zip(modes, columns):
+        mode.setArray(column.ravel())
+    compat.orthonormalize(modes)
+    return PETSc.NullSpace().create(vectors=modes)
 
 
 class _QuadratureMin:

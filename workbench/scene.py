@@ -26,6 +26,8 @@ from typing import Any
 
 import tomli_w
 
+from forms.parameters import beta_from_poisson
+
 
 class SceneError(ValueError):
     """An invalid scene file or override; ``str(err)`` is one line naming the file and the key."""
@@ -227,7 +229,7 @@ def _section_class(section: str, **namespace: Any) -> type:
 
 def _beta(material: Any) -> float:
     """ν/(1−2ν) = λ/(2μ), dimensionless."""
-    return material.poisson_ratio / (1 - 2 * material.poisson_ratio)
+    return beta_from_poisson(material.poisson_ratio)
 
 
 _CLASSES: dict[str, type] = {

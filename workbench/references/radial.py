@@ -37,19 +37,13 @@ from typing import Any, Callable
 import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 from scipy.optimize import brentq, minimize_scalar
+from forms.parameters import beta_from_poisson
 
 _MAX_NODES = 100_000
 # The shooting scan steps the trial inner displacement by this factor.
 _SCAN_FACTOR = 1.1
 # Largest inner stretch y(1) any scan goes to before giving up.
 _MAX_STRETCH = 20.0
-
-
-def beta_from_poisson(nu: float) -> float:
-    """Blatz's exponent beta = nu / (1 - 2 nu) (dimensionless); small-strain Lame lambda = 2 beta mu."""
-    if not -1.0 < nu < 0.5:
-        raise ValueError(f"Poisson ratio nu must lie in (-1, 0.5), got {nu}")
-    return nu / (1.0 - 2.0 * nu)
 
 
 @dataclass(frozen=True, eq=False)

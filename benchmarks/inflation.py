@@ -1,0 +1,562 @@
+"""Benchmark of the inflation study: sector, element, linear solver, quadrature.
+
+Run from the repository root:
+
+    .venv/bin/python benchmarks/inflation.py            # all configurations
+    .venv/bin/python benchmarks/inflation.py --only p2-q4-mumps,p1-q4-mumps
+
+Every configuration runs in a fresh subprocess of this script
+(``--one CONFIG_JSON``) so that its peak resident memory (ru_maxrss, monotone
+within a process) and its JIT time are its own: each subprocess gets a fresh,
+empty FFCx/DOLFINx cache directory, so the JIT time is a cold compile. The
+parent collects one JSON line per configuration and prints the table, writing
+it to ``results/benchmarks/inflation.md`` and ``results/benchmarks/inflation.json``.
+
+This is a benchmark, not a test: a configuration that fails (e.g. GMRES+GAMG
+not converging) is recorded with its reason instead of stopping the run.
+Every number printed is measured in this run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENE = ROOT / "runs" / "inflation.toml"
+OUT_DIR = ROOT / "results" / "benchmarks"
+RESULT_TAG = "BENCHMARK_RESULT "
+DEFAULT_TIMEOUT = 240.0  # s per configuration
+
+
+# ------------------------------------------------------------ configurations
+
+def _config(name, *, sector="octant", degree=2, solver="mumps", quadrature=4, mesh_size=0.0, timeout=None):
+    """One configuration; quadrature is an int or "auto" (UFL's estimated degree)."""
+    return {
+        "name": name,
+        "sector": sector,
+        "element_degree": degree,
+        "geometric_order": degree,  # P1 on order-1 geometry, P2 on order-2 geometry
+        "linear_solver": solver,
+        "quadrature": quadrature,
+        "mesh_size_m": mesh_size,  # 0: the scene's automatic size
+        "timeout_s": timeout,
+    }
+
+
+CONFIGS = [
+    _config("p2-q4-mumps"),
+    _config("p2-q4-superlu_dist", solver="superlu_dist"),
+    _config("p2-q4-gmres-gamg", solver="gmres-gamg", timeout=180.0),
+    _config("p1-q4-mumps", degree=1),
+    _config("p2-qauto-mumps", quadrature="auto"),
+    _config("p2-q4-mumps-h1e-7", mesh_size=1e-7),
+    _config("full-p2-q4-mumps-h1e-7", sector="full", mesh_size=1e-7),
+]
+
+NOT_RUN = [
+    "full sector at the automatic mesh size (0.08 R_I), and full sector with superlu_dist, gmres-gamg, P1 "
+    "or automatic quadrature: not run, to keep the whole benchmark within ~10 minutes on 2 cores; the full "
+    "sector is measured once (P2, q4, MUMPS, h = 1e-7 m) against the octant at the same h",
+    "P1 with superlu_dist / gmres-gamg / automatic quadrature: not run; P1's error (locking at nu = 0.48) "
+    "does not depend on the linear solver",
+    "automatic quadrature with superlu_dist / gmres-gamg: not run; quadrature changes assembly, not the solve",
+]
+
+
+# -------------------------------------------------------------- child: one run
+
+def _scene_overrides(cfg: dict) -> list[str]:
+    overrides = [
+        f"geometry.sector={cfg['sector']}",
+        f"geometry.geometric_order={cfg['geometric_order']}",
+        f"solver.element_degree={cfg['element_degree']}",
+        f"solver.linear_solver={cfg['linear_solver']}",
+        f"geometry.mesh_size={cfg['mesh_size_m']!r}",
+        "output.fields=false",
+        "output.plots=false",
+    ]
+    if cfg["quadrature"] != "auto":
+        overrides.append(f"solver.quadrature_degree={cfg['quadrature']}")
+    return overrides
+
+
+def _setup_automatic_quadrature(scene, comm, log):
+    """As workbench.studies.inflation.setup, but the Newton residual has no quadrature metadata.
+
+    The displacement space, constraints, measures (workbench.quantities) and the
+    det F > 0 check keep the scene's quadrature degree; only the residual (and
+    so its Jacobian) is integrated with UFL/FFCx's estimated degree.
+    """
+    import ufl
+    from forms import FormContext, residual
+    from forms.loads import FollowerPressure
+    from forms.material import NeoHookean
+    from workbench import compat
+    from workbench.discretisation import discretise
+    from workbench.nonlinear import NewtonSolver, Timings
+    from workbench.studies import inflation
+
+    start = time.perf_counter()
+    shell = inflation.mesh_scene(scene, comm)
+    mesh_seconds = time.perf_counter() - start
+    disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
+    dx = ufl.Measure("dx", domain=shell.mesh)
+    ds = ufl.Measure("ds", domain=shell.mesh, subdomain_data=shell.facet_tags)
+    ctx = FormContext(u=disc.u, v=disc.ctx.v, dx=dx, ds=ds, groups=disc.ctx.groups)
+    material = NeoHookean(scene.material.beta)
+    pressure = compat.constant(shell.mesh, 0.0)
+    timings = Timings()
+    form = residual((material, FollowerPressure("inner", pressure)), ctx)
+    solver = NewtonSolver(form, disc.u, disc.bcs, inflation.newton_settings(scene), timings)
+    problem = inflation.InflationProblem(scene, disc, material, pressure, solver, timings, mesh_seconds)
+    return problem, form
+
+
+def _estimated_degrees(form, u) -> dict:
+    """The quadrature degrees FFCx picks without metadata (its own analysis), and the point counts."""
+    import basix
+    import ufl
+
+    def degrees(f):
+        data = ufl.algorithms.compute_form_data(
+            f, do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
+            do_apply_geometry_lowering=True, preserve_geometry_types=(ufl.classes.Jacobian,),
+            do_apply_restrictions=True, do_append_everywhere_integrals=False, complex_mode=False)
+        out = {}
+        for idata in data.integral_data:
+            deg = max(int(max(_as_list(i.metadata()["estimated_polynomial_degree"]))) for i in idata.integrals)
+            out[idata.integral_type] = max(deg, out.get(idata.integral_type, 0))
+        return out
+
+    cells = {"cell": basix.CellType.tetrahedron, "exterior_facet": basix.CellType.triangle}
+    result = {}
+    jacobian = ufl.derivative(form, u, ufl.TrialFunction(u.function_space))
+    for name, f in (("residual", form), ("jacobian", jacobian)):
+        result[name] = {
+            kind: {"degree": deg, "points": int(basix.make_quadrature(cells[kind], deg)[0].shape[0])}
+            for kind, deg in degrees(f).items()
+        }
+    result["q4_points"] = {kind: int(basix.make_quadrature(cell, 4)[0].shape[0]) for kind, cell in cells.items()}
+    return result
+
+
+def _as_list(value):
+    return list(value) if isinstance(value, (list, tuple)) else [value]
+
+
+def _loaded_blas() -> list[str]:
+    """BLAS/LAPACK shared objects mapped into this process (resolved paths)."""
+    found = set()
+    try:
+        with open("/proc/self/maps") as maps:
+            for line in maps:
+                path = line.split()[-1] if len(line.split()) >= 6 else ""
+                name = os.path.basename(path)
+                if re.search(r"blas|lapack|mkl|blis", name) and ".cpython-" not in name:
+                    found.add(os.path.realpath(path))
+    except OSError:
+        pass
+    return sorted(found)
+
+
+def run_one(cfg: dict) -> dict:
+    """Run one configuration in this (fresh) process; return the measured record."""
+    wall_start = time.perf_counter()
+    cache_root = Path(cfg["cache_dir"])
+    os.environ["XDG_CACHE_HOME"] = str(cache_root)  # before dolfinx is imported: its default cache_dir
+
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from workbench import compat
+    from workbench.outputs import Log
+    from workbench.quantities import Measures
+    from workbench.references import radial
+    from workbench.scene import load_scene
+    from workbench.studies import inflation
+
+    # Cold JIT: every form compiled through compat.compile_form goes to the fresh directory.
+    compat.JIT_OPTIONS = {**compat.JIT_OPTIONS, "cache_dir": str(cache_root / "fenics")}
+    import_seconds = time.perf_counter() - wall_start
+
+    comm = MPI.COMM_WORLD
+    log = Log(comm, quiet=True)
+    record = dict(cfg)
+    record.update(status="ok", reason="", ranks=comm.size)
+    PETSc.Log.begin()
+    ksp_event = PETSc.Log.Event("KSPSolve")
+
+    scene = load_scene(SCENE, _scene_overrides(cfg))
+    reference = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
+    record["reference_inner_displacement"] = reference.inner_displacement
+    study_start = time.perf_counter()
+    problem = None
+    try:
+        if cfg["quadrature"] == "auto":
+            problem, form = _setup_automatic_quadrature(scene, comm, log)
+        else:
+            problem = inflation.setup(scene, comm, log)
+        record["dofs"] = problem.disc.dofs
+        record["cells"] = problem.disc.shell.report.cells
+        record["mesh_size_R_I"] = problem.disc.shell.report.mesh_size
+        record["elements_through_thickness"] = problem.disc.shell.report.elements_through_thickness
+        start = time.perf_counter()
+        measures = Measures(problem.disc)
+        record["measures_compile_s"] = time.perf_counter() - start
+        try:
+            problem.ramp(log)
+        except Exception as error:  # LoadSteppingError, PETSc errors: recorded, not raised
+            record.update(status="failed", reason=f"{type(error).__name__}: {error}")
+        if record["status"] == "ok":
+            final = measures.evaluate()
+            record["inner_displacement"] = final.inner_radial_displacement
+            record["relative_error"] = abs(final.inner_radial_displacement - reference.inner_displacement) / abs(
+                reference.inner_displacement)
+    except Exception as error:
+        record.update(status="failed", reason=f"{type(error).__name__}: {error}")
+    record["study_s"] = time.perf_counter() - study_start
+    if problem is not None:
+        record["mesh_s"] = problem.mesh_seconds
+        record["timings"] = problem.timings.as_dict()
+        record["newton_iterations_converged_steps"] = sum(s.report.iterations for s in problem.steps)
+        record["linear_iterations_converged_steps"] = sum(s.report.linear_iterations for s in problem.steps)
+        record["load_steps"] = len(problem.steps)
+        record["cutbacks"] = sum(s.cutbacks for s in problem.steps)
+    record["ksp_solve_s"] = ksp_event.getPerfInfo()["time"]
+    if cfg["quadrature"] == "auto" and problem is not None:
+        record["automatic_quadrature"] = _estimated_degrees(form, problem.disc.u)
+    record["import_s"] = import_seconds
+    record["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    record["loaded_blas"] = _loaded_blas()
+    return record
+
+
+# ------------------------------------------------------------ parent: driver
+
+def run_config(cfg: dict, default_timeout: float) -> dict:
+    cache_dir = tempfile.mkdtemp(prefix=f"ffcx-cold-{cfg['name']}-")
+    cfg = {**cfg, "cache_dir": cache_dir}
+    timeout = cfg["timeout_s"] or default_timeout
+    env = {**os.environ, "XDG_CACHE_HOME": cache_dir}
+    start = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(cfg)],
+                              cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+        wall = time.perf_counter() - start
+        lines = [line for line in proc.stdout.splitlines() if line.startswith(RESULT_TAG)]
+        if lines:
+            record = json.loads(lines[-1][len(RESULT_TAG):])
+        else:
+            tail = [line for line in proc.stderr.strip().splitlines() if not line.startswith("INFO:")][-3:]
+            record = {**cfg, "status": "failed",
+                      "reason": f"subprocess exited with code {proc.returncode}: {' | '.join(tail) or 'no output'}"}
+    except subprocess.TimeoutExpired:
+        wall = time.perf_counter() - start
+        record = {**cfg, "status": "failed", "reason": f"timed out after {timeout:.0f} s (killed)"}
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    record["wall_s"] = wall
+    record.pop("cache_dir", None)
+    return record
+
+
+def blas_note(loaded_in_child: list[str]) -> list[str]:
+    lines = []
+    for name in ("libblas.so.3-x86_64-linux-gnu", "liblapack.so.3-x86_64-linux-gnu"):
+        try:
+            out = subprocess.run(["update-alternatives", "--query", name], capture_output=True, text=True).stdout
+            value = next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Value:")), "not found")
+        except OSError as error:
+            value = f"update-alternatives unavailable ({error})"
+        lines.append(f"update-alternatives {name}: Value: {value}")
+    import numpy
+    from petsc4py import PETSc  # noqa: F401  (loads libpetsc and its BLAS/LAPACK)
+
+    lines.append(f"numpy {numpy.__version__} from {Path(numpy.__file__).parent}")
+    for lib in ("numpy", "petsc"):
+        needed = _needed_blas(lib)
+        if needed:
+            lines.append(f"{lib} links: {', '.join(needed)}")
+    lines.append("BLAS/LAPACK objects mapped after importing numpy + petsc4py: " + (", ".join(_loaded_blas()) or "none found"))
+    if loaded_in_child:
+        lines.append("BLAS/LAPACK objects mapped in a benchmark subprocess (dolfinx loaded): " + ", ".join(loaded_in_child))
+    threads = {k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS") if k in os.environ}
+    lines.append(f"thread variables: {threads or 'OPENBLAS_NUM_THREADS / OMP_NUM_THREADS unset'}")
+    return lines
+
+
+def _needed_blas(which: str) -> list[str]:
+    """ldd lines naming BLAS/LAPACK for numpy's core extension or the mapped libpetsc."""
+    target = None
+    if which == "numpy":
+        import numpy.core._multiarray_umath as core
+        target = core.__file__
+    else:
+        with open("/proc/self/maps") as maps:
+            target = next((l.split()[-1] for l in maps if "libpetsc" in l.split()[-1]), None)
+    if not target or not shutil.which("ldd"):
+        return []
+    out = subprocess.run(["ldd", target], capture_output=True, text=True).stdout
+    found = []
+    for line in out.splitlines():
+        parts = line.split("=>")
+        if len(parts) == 2 and re.search(r"blas|lapack", parts[0]):
+            path = parts[1].split("(")[0].strip()
+            found.append(f"{parts[0].strip()} -> {os.path.realpath(path)}")
+    return found
+
+
+def _fmt(value, spec, missing="—"):
+    return missing if value is None else format(value, spec)
+
+
+def _per_iteration(rec: dict, seconds: float | None) -> float | None:
+    t = rec.get("timings")
+    if not t or not t.get("jacobian_evaluations") or seconds is None:
+        return None
+    return 1e3 * seconds / t["jacobian_evaluations"]
+
+
+COLUMNS = ["configuration", "sector", "element", "linear solver", "quad", "h/R_I", "DOFs", "mesh s", "JIT s",
+           "R asm ms/it", "J asm ms/it", "solve ms/it", "Newton its", "lin its", "peak MiB", "rel. error", "wall s",
+           "status"]
+
+
+def table_rows(records: list[dict]) -> list[list[str]]:
+    rows = []
+    for r in records:
+        t = r.get("timings") or {}
+        quad = "auto" if r["quadrature"] == "auto" else f"q{r['quadrature']}"
+        if r["quadrature"] == "auto" and r.get("automatic_quadrature"):
+            a = r["automatic_quadrature"]["jacobian"]
+            quad = f"auto (J: {a['cell']['degree']}/{a.get('exterior_facet', {}).get('degree', '-')})"
+        its = t.get("jacobian_evaluations")
+        its_text = "—" if its is None else str(its)
+        conv = r.get("newton_iterations_converged_steps")
+        if its is not None and conv is not None and conv != its:
+            its_text += f" ({its - conv} in failed)"
+        status = "ok" if r["status"] == "ok" else "FAILED: " + r["reason"]
+        rows.append([
+            r["name"], r["sector"], f"P{r['element_degree']} / order-{r['geometric_order']}", r["linear_solver"], quad,
+            _fmt(r.get("mesh_size_R_I"), ".3g"), _fmt(r.get("dofs"), "d"), _fmt(r.get("mesh_s"), ".2f"),
+            _fmt(t.get("compile"), ".2f"),
+            _fmt(_per_iteration(r, t.get("assemble_residual")), ".1f"),
+            _fmt(_per_iteration(r, t.get("assemble_jacobian")), ".1f"),
+            _fmt(_per_iteration(r, r.get("ksp_solve_s")), ".1f"),
+            its_text, _fmt(r.get("linear_iterations_converged_steps"), "d"),
+            _fmt(r.get("peak_rss_mib"), ".0f"), _fmt(r.get("relative_error"), ".2e"), _fmt(r.get("wall_s"), ".1f"),
+            status,
+        ])
+    return rows
+
+
+def text_table(rows: list[list[str]]) -> str:
+    widths = [max(len(COLUMNS[i]), *(len(row[i]) for row in rows)) for i in range(len(COLUMNS) - 1)]
+    def line(cells):
+        return "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  " + cells[-1]
+    return "\n".join([line(COLUMNS), line(["-" * w for w in widths] + ["------"]), *map(line, rows)])
+
+
+def markdown_table(rows: list[list[str]]) -> str:
+    out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    out += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return "\n".join(out)
+
+
+NOTES = [
+    "Each configuration runs in its own subprocess with an empty FFCx cache (cold JIT); wall s is that "
+    "subprocess's wall time as seen by the parent (Python and DOLFINx imports, mesh, JIT, 10 load steps, measures).",
+    "JIT s: Timings.compile, the Newton forms (residual, Jacobian, det F check), cold. mesh s: gmsh + distribution.",
+    "R asm / J asm ms/it: Timings.assemble_residual / assemble_jacobian divided by the number of Newton "
+    "iterations (Jacobian evaluations, failed attempts included); SNES evaluates the residual more than once "
+    "per iteration (initial residual of each step, line search).",
+    "solve ms/it: PETSc's KSPSolve event time (includes the LU factorisation or the GMRES+GAMG setup and "
+    "iterations) per Newton iteration.",
+    "Newton its: all Newton iterations of the run (10 load steps); lin its: KSP iterations over converged "
+    "steps (1 per Newton iteration for a direct solver).",
+    "peak MiB: ru_maxrss of the subprocess (includes the ~interpreter + DOLFINx baseline).",
+    "rel. error: |u_r - u_r,1D| / |u_r,1D| of the mean inner radial displacement against "
+    "workbench.references.radial.nonlinear_inflation (the 1D nonlinear solution).",
+    "quad auto (J: c/f): UFL's estimated degree for the Jacobian's cell / facet integrals (FFCx's own analysis); "
+    "the measures and det F check stay at q4.",
+]
+
+
+def _get(records, name):
+    return next((r for r in records if r["name"] == name), None)
+
+
+def _ok(r):
+    return r is not None and r["status"] == "ok"
+
+
+def defaults_paragraph(records: list[dict]) -> str:
+    """The defaults and why, from the measured records only."""
+    parts = []
+    base = _get(records, "p2-q4-mumps")
+    solvers = [_get(records, n) for n in ("p2-q4-mumps", "p2-q4-superlu_dist", "p2-q4-gmres-gamg")]
+    ran = [r for r in solvers if _ok(r)]
+    if ran:
+        fastest = min(ran, key=lambda r: r["ksp_solve_s"])
+        text = [f"{r['linear_solver']} {_per_iteration(r, r['ksp_solve_s']):.0f} ms" for r in ran]
+        s = f"Linear solver: per Newton iteration the solve took {', '.join(text)}"
+        failed = [r for r in solvers if r is not None and not _ok(r)]
+        if failed:
+            s += "; " + "; ".join(f"{r['linear_solver']} failed ({r['reason'][:160]})" for r in failed)
+        s += f". The fastest measured was {fastest['linear_solver']}"
+        if fastest["linear_solver"] == "mumps":
+            s += ", which supports keeping MUMPS as the default."
+        else:
+            s += f", so this run does not support MUMPS as the default on speed alone (MUMPS is the default in the scene)."
+        errs = [r["relative_error"] for r in ran]
+        s += f" All converged solvers give the same answer to {max(errs) - min(errs):.1e} in relative error."
+        parts.append(s)
+    auto = _get(records, "p2-qauto-mumps")
+    if _ok(base) and _ok(auto):
+        ratio_j = (auto["timings"]["assemble_jacobian"] / auto["timings"]["jacobian_evaluations"]) / (
+            base["timings"]["assemble_jacobian"] / base["timings"]["jacobian_evaluations"])
+        ratio_r = _per_iteration(auto, auto["timings"]["assemble_residual"]) / _per_iteration(base, base["timings"]["assemble_residual"])
+        ratio_jit = auto["timings"]["compile"] / base["timings"]["compile"]
+        deg = auto.get("automatic_quadrature", {}).get("jacobian", {}).get("cell", {}).get("degree", "?")
+        parts.append(
+            f"Quadrature: UFL's automatic degree ({deg} for the Jacobian's cells) made Jacobian assembly "
+            f"{ratio_j:.1f}x and residual assembly {ratio_r:.1f}x slower than q4, JIT {ratio_jit:.1f}x and the whole "
+            f"run {auto['wall_s'] / base['wall_s']:.1f}x slower, for a relative error of {auto['relative_error']:.2e} "
+            f"against q4's {base['relative_error']:.2e}; "
+            + ("q4 is kept as the default." if base["wall_s"] <= auto["wall_s"] else "automatic was not slower here.")
+        )
+    elif auto is not None and not _ok(auto):
+        parts.append(f"Quadrature: the automatic-degree run failed ({auto['reason'][:160]}).")
+    p1 = _get(records, "p1-q4-mumps")
+    if _ok(base) and _ok(p1):
+        parts.append(
+            f"Element: P1 on order-1 geometry at the same mesh size has {p1['dofs']} DOFs and a relative error of "
+            f"{p1['relative_error']:.2e}, against P2 on order-2 geometry with {base['dofs']} DOFs and "
+            f"{base['relative_error']:.2e} ({p1['relative_error'] / base['relative_error']:.0f}x larger error for P1); "
+            + ("P2 stays the default." if base["relative_error"] < p1["relative_error"] else "P1 was not worse here.")
+        )
+    octant, full = _get(records, "p2-q4-mumps-h1e-7"), _get(records, "full-p2-q4-mumps-h1e-7")
+    if _ok(octant) and _ok(full):
+        parts.append(
+            f"Sector: at h = 1e-7 m the full shell has {full['dofs'] / octant['dofs']:.1f}x the DOFs of the octant, "
+            f"took {full['wall_s'] / octant['wall_s']:.1f}x the wall time and {full['peak_rss_mib'] / octant['peak_rss_mib']:.1f}x "
+            f"the peak memory, and its inner displacement differs from the octant's by "
+            f"{abs(full['inner_displacement'] - octant['inner_displacement']) / abs(octant['inner_displacement']):.1e} "
+            f"(relative); the octant stays the default for symmetric loads."
+        )
+    elif full is not None and not _ok(full):
+        parts.append(f"Sector: the full-shell run failed ({full['reason'][:160]}).")
+    if _ok(base) and _ok(octant):
+        parts.append(
+            f"Mesh size: the automatic h = {base['mesh_size_R_I']:.3g} R_I gave {base['relative_error']:.2e} with "
+            f"{base['dofs']} DOFs, h = {octant['mesh_size_R_I']:.3g} R_I gave {octant['relative_error']:.2e} with "
+            f"{octant['dofs']} DOFs."
+        )
+    return " ".join(parts) if parts else ("The configurations needed for a comparison did not all run and converge, "
+                                          "so no default is justified from this run.")
+
+
+def main_parent(args) -> int:
+    start = time.perf_counter()
+    configs = CONFIGS
+    if args.only:
+        names = set(args.only.split(","))
+        unknown = names - {c["name"] for c in CONFIGS}
+        if unknown:
+            print(f"unknown configuration(s): {', '.join(sorted(unknown))}; known: {', '.join(c['name'] for c in CONFIGS)}")
+            return 2
+        configs = [c for c in CONFIGS if c["name"] in names]
+    print(f"Inflation benchmark: scene {SCENE.relative_to(ROOT)}, {len(configs)} configuration(s), one subprocess each, "
+          f"serial, {os.cpu_count()} cores, {platform.node()}", flush=True)
+    records = []
+    for cfg in configs:
+        print(f"  running {cfg['name']} ...", end=" ", flush=True)
+        rec = run_config(cfg, args.timeout)
+        records.append(rec)
+        print(f"{rec['status']} in {rec['wall_s']:.1f} s" + ("" if rec["status"] == "ok" else f": {rec['reason'][:200]}"),
+              flush=True)
+    total = time.perf_counter() - start
+    rows = table_rows(records)
+    loaded = next((r.get("loaded_blas") for r in records if r.get("loaded_blas")), [])
+    blas = blas_note(loaded)
+    defaults = defaults_paragraph(records)
+    auto = _get(records, "p2-qauto-mumps")
+    auto_note = None
+    if auto is not None and auto.get("automatic_quadrature"):
+        a = auto["automatic_quadrature"]
+        auto_note = ("Automatic quadrature (measured): residual " + ", ".join(
+            f"{k} degree {v['degree']} ({v['points']} points)" for k, v in a["residual"].items()) + "; Jacobian " + ", ".join(
+            f"{k} degree {v['degree']} ({v['points']} points)" for k, v in a["jacobian"].items()) + "; q4 uses "
+            + ", ".join(f"{v} points per {k}" for k, v in a["q4_points"].items()) + ".")
+    import dolfinx
+    from petsc4py import PETSc
+    versions = (f"DOLFINx {dolfinx.__version__}, PETSc {'.'.join(map(str, PETSc.Sys.getVersion()))}, "
+                f"Python {platform.python_version()}")
+
+    print()
+    print(text_table(rows))
+    print()
+    print("Notes:")
+    for note in NOTES + ([auto_note] if auto_note else []):
+        print(f"  - {note}")
+    print("Not run:")
+    for item in NOT_RUN:
+        print(f"  - {item}")
+    print("BLAS:")
+    for line in blas:
+        print(f"  - {line}")
+    print(f"Versions: {versions}")
+    print(f"Total benchmark wall time: {total:.1f} s")
+    print()
+    print("Defaults chosen and why (from the numbers above):")
+    print(defaults)
+
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    md = ["# Inflation benchmark", "",
+          f"Scene `{SCENE.relative_to(ROOT)}`; {versions}; {os.cpu_count()} cores; serial; "
+          f"total benchmark wall time {total:.1f} s; generated by `benchmarks/inflation.py` on "
+          f"{time.strftime('%Y-%m-%d %H:%M:%S')}.", "", markdown_table(rows), "", "## Notes", ""]
+    md += [f"- {n}" for n in NOTES + ([auto_note] if auto_note else [])]
+    md += ["", "## Not run", ""] + [f"- {n}" for n in NOT_RUN]
+    md += ["", "## BLAS", ""] + [f"- {line}" for line in blas]
+    md += ["", "## Defaults chosen and why", "", defaults, ""]
+    from workbench.outputs import to_json, write_atomic
+    write_atomic(OUT_DIR / "inflation.md", "\n".join(md))
+    write_atomic(OUT_DIR / "inflation.json", to_json({
+        "scene": str(SCENE.relative_to(ROOT)), "versions": versions, "cores": os.cpu_count(),
+        "total_wall_s": total, "blas": blas, "not_run": NOT_RUN, "notes": NOTES,
+        "defaults": defaults, "configurations": records,
+    }))
+    print(f"\nwrote {(OUT_DIR / 'inflation.md').relative_to(ROOT)} and {(OUT_DIR / 'inflation.json').relative_to(ROOT)}")
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--one", metavar="CONFIG_JSON", help="run one configuration (internal: used by the parent)")
+    parser.add_argument("--only", metavar="NAMES", help="comma-separated configuration names to run")
+    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="seconds allowed per configuration")
+    args = parser.parse_args()
+    if args.one:
+        record = run_one(json.loads(args.one))
+        from mpi4py import MPI
+        if MPI.COMM_WORLD.rank == 0:
+            print(RESULT_TAG + json.dumps(record, default=float), flush=True)
+        return 0
+    return main_parent(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
