@@ -124,16 +124,10 @@ def check_below_limit(scene: Scene) -> tuple[float, float]:
     return p_max, stretch
 
 
-def references(scene: Scene) -> dict:
-    """Linear (2.117) and nonlinear 1D (2.98-2.100) inner and outer displacements."""
+def references(scene: Scene) -> tuple[radial.RadialState, radial.RadialState]:
+    """The linear (2.117-2.119) and nonlinear 1D (2.98-2.100) solutions of the scene's load."""
     args = (scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
-    linear = radial.linear_inflation(*args)
-    nonlinear = radial.nonlinear_inflation(*args)
-    return {
-        "linear": _radial_results(linear),
-        "radial_1d": _radial_results(nonlinear),
-        "_states": (linear, nonlinear),
-    }
+    return radial.linear_inflation(*args), radial.nonlinear_inflation(*args)
 
 
 def _radial_results(state: radial.RadialState) -> dict:
@@ -148,7 +142,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """The inflation study; returns the study's part of summary.json."""
     comm, log = out.comm, out.log
     p_max, limit_stretch = check_below_limit(scene)
-    refs = references(scene)
+    linear_state, nonlinear_state = references(scene)
+    refs = {"linear": _radial_results(linear_state), "radial_1d": _radial_results(nonlinear_state)}
     problem = setup(scene, comm, log)
     measures = Measures(problem.disc)
     history = out.history()
@@ -179,18 +174,19 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "outer_radial_displacement_m": final.outer_radial_displacement * scene.geometry.inner_radius,
         "shell_mass_kg": history.rows[-1]["shell_mass_kg"],
         "limit_pressure_ratio_1d": p_max,
+        "limit_inner_stretch_1d": limit_stretch,
     }
-    linear_state, nonlinear_state = refs.pop("_states")
     errors = {name: relative_errors(results, ref) for name, ref in refs.items()}
     log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: "
         f"1D nonlinear {refs['radial_1d']['inner_radial_displacement']:.6g} (error {errors['radial_1d']['inner_radial_displacement']:.2e}), "
         f"linear {refs['linear']['inner_radial_displacement']:.6g} (error {errors['linear']['inner_radial_displacement']:.2e})")
     files = []
-    if scene.output.fields:
+    if scene.output.fields or scene.output.plots:
         writer = FieldWriter(problem.disc, problem.material, out.directory)
+    if scene.output.fields:
         files += writer.write()
     if scene.output.plots:
-        profile = plots.gather_profile(writer if scene.output.fields else FieldWriter(problem.disc, problem.material, out.directory), comm)
+        profile = plots.gather_profile(writer, comm)
         if comm.rank == 0:
             files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
     return {
