@@ -171,6 +171,96 @@ def _loaded_blas() -> list[str]:
     return sorted(found)
 
 
+def _cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+class _IterationMonitor:
+    """SNES monitor: per Newton iteration, the linear-solve time and KSP iterations.
+
+    The time between two consecutive monitor calls of one SNES solve is one
+    Newton iteration: Jacobian assembly, the linear solve (factorisation or
+    preconditioner setup, and the KSP), and residual evaluation(s). The
+    assembly part is known from the solver's Timings, so the rest is the
+    linear solve plus SNES's own vector work. After every iteration a snapshot
+    goes to ``progress_file`` so a run killed by the timeout still reports
+    how far it got.
+    """
+
+    def __init__(self, problem, record: dict, progress_file: str | None, study_start: float):
+        self.problem = problem
+        self.record = record
+        self.progress_file = progress_file
+        self.study_start = study_start
+        self.linear_solve_s = 0.0
+        self.newton_iterations = 0
+        self.ksp_iterations = 0
+        self.last_ksp_iterations = 0
+        self.last_ksp_reason = ""
+        self.steps_converged = 0
+        self.load_reached = 0.0
+        self._last = None
+        problem.solver.snes.setMonitor(self)
+
+    def _assembly(self) -> float:
+        t = self.problem.timings
+        return t.assemble_residual + t.assemble_jacobian
+
+    def __call__(self, snes, iteration: int, norm: float) -> None:
+        from workbench.nonlinear import KSP_REASONS
+
+        now, assembly = time.perf_counter(), self._assembly()
+        if iteration > 0 and self._last is not None:
+            ksp = snes.getKSP()
+            self.linear_solve_s += (now - self._last[0]) - (assembly - self._last[1])
+            self.newton_iterations += 1
+            self.last_ksp_iterations = ksp.getIterationNumber()
+            self.ksp_iterations += self.last_ksp_iterations
+            reason = ksp.getConvergedReason()
+            self.last_ksp_reason = KSP_REASONS.get(reason, str(reason))
+            self._write()
+        self._last = (now, assembly)
+
+    def on_step(self, step) -> None:
+        self.steps_converged += 1
+        self.load_reached = step.load_factor
+        self._last = None
+        self._write()
+
+    def snapshot(self) -> dict:
+        return {
+            "timings": self.problem.timings.as_dict(),
+            "linear_solve_s": self.linear_solve_s,
+            "newton_iterations": self.newton_iterations,
+            "ksp_iterations": self.ksp_iterations,
+            "last_ksp_iterations": self.last_ksp_iterations,
+            "last_ksp_reason": self.last_ksp_reason,
+            "load_steps": self.steps_converged,
+            "load_factor_reached": self.load_reached,
+            "trial_pressure_ratio": float(self.problem.pressure.value),
+            "study_s": time.perf_counter() - self.study_start,
+            "peak_rss_mib": _peak_rss_mib(),
+            "cpu_s": _cpu_seconds(),
+        }
+
+    def _write(self) -> None:
+        if self.progress_file:
+            tmp = f"{self.progress_file}.tmp"
+            with open(tmp, "w") as handle:
+                json.dump({**{k: v for k, v in self.record.items() if k in _PROGRESS_KEYS}, **self.snapshot()},
+                          handle, default=float)
+            os.replace(tmp, self.progress_file)
+
+
+_PROGRESS_KEYS = ("dofs", "cells", "mesh_size_R_I", "elements_through_thickness", "mesh_s", "measures_compile_s",
+                  "reference_inner_displacement", "ranks", "pressure_ratio", "load_steps_planned")
+
+
 def run_one(cfg: dict) -> dict:
     """Run one configuration in this (fresh) process; return the measured record."""
     wall_start = time.perf_counter()
@@ -196,13 +286,15 @@ def run_one(cfg: dict) -> dict:
     record = dict(cfg)
     record.update(status="ok", reason="", ranks=comm.size)
     PETSc.Log.begin()
-    ksp_event = PETSc.Log.Event("KSPSolve")
 
     scene = load_scene(SCENE, _scene_overrides(cfg))
     reference = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
     record["reference_inner_displacement"] = reference.inner_displacement
+    record["pressure_ratio"] = scene.pressure_ratio
+    record["load_steps_planned"] = scene.study.load_steps
     study_start = time.perf_counter()
     problem = None
+    monitor = None
     try:
         if cfg["quadrature"] == "auto":
             problem, form = _setup_automatic_quadrature(scene, comm, log)
@@ -212,11 +304,13 @@ def run_one(cfg: dict) -> dict:
         record["cells"] = problem.disc.shell.report.cells
         record["mesh_size_R_I"] = problem.disc.shell.report.mesh_size
         record["elements_through_thickness"] = problem.disc.shell.report.elements_through_thickness
+        record["mesh_s"] = problem.mesh_seconds
         start = time.perf_counter()
         measures = Measures(problem.disc)
         record["measures_compile_s"] = time.perf_counter() - start
+        monitor = _IterationMonitor(problem, record, cfg.get("progress_file"), study_start)
         try:
-            problem.ramp(log)
+            problem.ramp(log, monitor.on_step)
         except Exception as error:  # LoadSteppingError, PETSc errors: recorded, not raised
             record.update(status="failed", reason=f"{type(error).__name__}: {error}")
         if record["status"] == "ok":
@@ -227,18 +321,21 @@ def run_one(cfg: dict) -> dict:
     except Exception as error:
         record.update(status="failed", reason=f"{type(error).__name__}: {error}")
     record["study_s"] = time.perf_counter() - study_start
-    if problem is not None:
-        record["mesh_s"] = problem.mesh_seconds
-        record["timings"] = problem.timings.as_dict()
+    if monitor is not None:
+        record.update(monitor.snapshot())
         record["newton_iterations_converged_steps"] = sum(s.report.iterations for s in problem.steps)
         record["linear_iterations_converged_steps"] = sum(s.report.linear_iterations for s in problem.steps)
-        record["load_steps"] = len(problem.steps)
         record["cutbacks"] = sum(s.cutbacks for s in problem.steps)
-    record["ksp_solve_s"] = ksp_event.getPerfInfo()["time"]
+    # Cross-check of the linear-solve time from PETSc's own events (complete SNES solves only).
+    events = {name: PETSc.Log.Event(name).getPerfInfo()["time"]
+              for name in ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "PCSetUp", "KSPSolve")}
+    record["petsc_events_s"] = events
+    record["snes_solve_minus_evaluations_s"] = events["SNESSolve"] - events["SNESFunctionEval"] - events["SNESJacobianEval"]
     if cfg["quadrature"] == "auto" and problem is not None:
         record["automatic_quadrature"] = _estimated_degrees(form, problem.disc.u)
     record["import_s"] = import_seconds
-    record["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    record["peak_rss_mib"] = _peak_rss_mib()
+    record["cpu_s"] = _cpu_seconds()
     record["loaded_blas"] = _loaded_blas()
     return record
 
@@ -247,8 +344,10 @@ def run_one(cfg: dict) -> dict:
 
 def run_config(cfg: dict, default_timeout: float) -> dict:
     cache_dir = tempfile.mkdtemp(prefix=f"ffcx-cold-{cfg['name']}-")
-    cfg = {**cfg, "cache_dir": cache_dir}
-    timeout = cfg["timeout_s"] or default_timeout
+    progress_file = os.path.join(cache_dir, "progress.json")
+    cfg = {**cfg, "cache_dir": cache_dir, "progress_file": progress_file}
+    timeout = min(cfg["timeout_s"] or default_timeout, default_timeout)
+    load_before = os.getloadavg()[0]
     env = {**os.environ, "XDG_CACHE_HOME": cache_dir}
     start = time.perf_counter()
     try:
@@ -265,10 +364,24 @@ def run_config(cfg: dict, default_timeout: float) -> dict:
     except subprocess.TimeoutExpired:
         wall = time.perf_counter() - start
         record = {**cfg, "status": "failed", "reason": f"timed out after {timeout:.0f} s (killed)"}
+        try:
+            with open(progress_file) as handle:
+                progress = json.load(handle)
+        except (OSError, ValueError):
+            progress = None
+        if progress:
+            record.update(progress, partial=True)
+            record["reason"] += (
+                f"; by then {progress['load_steps']} of {progress['load_steps_planned']} load steps converged (p/mu = "
+                f"{progress['load_factor_reached'] * progress['pressure_ratio']:.3g}), {progress['newton_iterations']} Newton iterations, "
+                f"{progress['ksp_iterations']} KSP iterations (last: {progress['last_ksp_iterations']}, "
+                f"{progress['last_ksp_reason']}); columns show this partial run")
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
     record["wall_s"] = wall
+    record["load_average_1min"] = [load_before, os.getloadavg()[0]]
     record.pop("cache_dir", None)
+    record.pop("progress_file", None)
     return record
 
 
@@ -323,15 +436,23 @@ def _fmt(value, spec, missing="—"):
 
 
 def _per_iteration(rec: dict, seconds: float | None) -> float | None:
+    """ms per Newton iteration (Jacobian evaluations, failed attempts included)."""
     t = rec.get("timings")
     if not t or not t.get("jacobian_evaluations") or seconds is None:
         return None
     return 1e3 * seconds / t["jacobian_evaluations"]
 
 
+def _solve_per_iteration(rec: dict) -> float | None:
+    """ms of linear solve per monitored Newton iteration."""
+    if not rec.get("newton_iterations") or rec.get("linear_solve_s") is None:
+        return None
+    return 1e3 * rec["linear_solve_s"] / rec["newton_iterations"]
+
+
 COLUMNS = ["configuration", "sector", "element", "linear solver", "quad", "h/R_I", "DOFs", "mesh s", "JIT s",
            "R asm ms/it", "J asm ms/it", "solve ms/it", "Newton its", "lin its", "peak MiB", "rel. error", "wall s",
-           "status"]
+           "cpu s", "load", "status"]
 
 
 def table_rows(records: list[dict]) -> list[list[str]]:
@@ -354,10 +475,10 @@ def table_rows(records: list[dict]) -> list[list[str]]:
             _fmt(t.get("compile"), ".2f"),
             _fmt(_per_iteration(r, t.get("assemble_residual")), ".1f"),
             _fmt(_per_iteration(r, t.get("assemble_jacobian")), ".1f"),
-            _fmt(_per_iteration(r, r.get("ksp_solve_s")), ".1f"),
-            its_text, _fmt(r.get("linear_iterations_converged_steps"), "d"),
+            _fmt(_solve_per_iteration(r), ".1f"),
+            its_text, _fmt(r.get("ksp_iterations"), "d"),
             _fmt(r.get("peak_rss_mib"), ".0f"), _fmt(r.get("relative_error"), ".2e"), _fmt(r.get("wall_s"), ".1f"),
-            status,
+            _fmt(r.get("cpu_s"), ".1f"), "{:.1f}-{:.1f}".format(*r["load_average_1min"]), status,
         ])
     return rows
 
@@ -382,10 +503,15 @@ NOTES = [
     "R asm / J asm ms/it: Timings.assemble_residual / assemble_jacobian divided by the number of Newton "
     "iterations (Jacobian evaluations, failed attempts included); SNES evaluates the residual more than once "
     "per iteration (initial residual of each step, line search).",
-    "solve ms/it: PETSc's KSPSolve event time (includes the LU factorisation or the GMRES+GAMG setup and "
-    "iterations) per Newton iteration.",
-    "Newton its: all Newton iterations of the run (10 load steps); lin its: KSP iterations over converged "
-    "steps (1 per Newton iteration for a direct solver).",
+    "solve ms/it: linear solve per Newton iteration, timed by a SNES monitor in the benchmark: the time between "
+    "consecutive Newton iterates minus the assembly in it, i.e. the LU factorisation + triangular solves (direct) "
+    "or the GAMG setup + GMRES iterations, plus SNES vector work (the JSON also has PETSc's SNESSolve minus "
+    "function/Jacobian evaluation events as a cross-check).",
+    "Newton its: all Newton iterations of the run (10 load steps; failed attempts included and counted in "
+    "parentheses); lin its: KSP iterations summed over those Newton iterations (1 each for a direct solver).",
+    "cpu s: user + system CPU time of the subprocess (ru_utime + ru_stime; OpenBLAS/MUMPS threads can make it "
+    "exceed wall s). load: 1-minute load average of the machine before-after the configuration; above the "
+    "core count, other processes shared the CPU and wall-clock columns are inflated.",
     "peak MiB: ru_maxrss of the subprocess (includes the ~interpreter + DOLFINx baseline).",
     "rel. error: |u_r - u_r,1D| / |u_r,1D| of the mean inner radial displacement against "
     "workbench.references.radial.nonlinear_inflation (the 1D nonlinear solution).",
@@ -409,9 +535,10 @@ def defaults_paragraph(records: list[dict]) -> str:
     solvers = [_get(records, n) for n in ("p2-q4-mumps", "p2-q4-superlu_dist", "p2-q4-gmres-gamg")]
     ran = [r for r in solvers if _ok(r)]
     if ran:
-        fastest = min(ran, key=lambda r: r["ksp_solve_s"])
-        text = [f"{r['linear_solver']} {_per_iteration(r, r['ksp_solve_s']):.0f} ms" for r in ran]
-        s = f"Linear solver: per Newton iteration the solve took {', '.join(text)}"
+        fastest = min(ran, key=_solve_per_iteration)
+        text = [f"{r['linear_solver']} {_solve_per_iteration(r):.0f} ms (whole run {r['wall_s']:.1f} s, "
+                f"{r['peak_rss_mib']:.0f} MiB)" for r in ran]
+        s = f"Linear solver: per Newton iteration the linear solve took {', '.join(text)}"
         failed = [r for r in solvers if r is not None and not _ok(r)]
         if failed:
             s += "; " + "; ".join(f"{r['linear_solver']} failed ({r['reason'][:160]})" for r in failed)
@@ -480,6 +607,7 @@ def main_parent(args) -> int:
         configs = [c for c in CONFIGS if c["name"] in names]
     print(f"Inflation benchmark: scene {SCENE.relative_to(ROOT)}, {len(configs)} configuration(s), one subprocess each, "
           f"serial, {os.cpu_count()} cores, {platform.node()}", flush=True)
+    print(f"  1-minute load average at start: {os.getloadavg()[0]:.2f} (on {os.cpu_count()} cores)", flush=True)
     records = []
     for cfg in configs:
         print(f"  running {cfg['name']} ...", end=" ", flush=True)
@@ -492,6 +620,11 @@ def main_parent(args) -> int:
     loaded = next((r.get("loaded_blas") for r in records if r.get("loaded_blas")), [])
     blas = blas_note(loaded)
     defaults = defaults_paragraph(records)
+    peak_load = max(max(r["load_average_1min"]) for r in records)
+    if peak_load > (os.cpu_count() or 1):
+        defaults += (f" Caveat: the 1-minute load average reached {peak_load:.1f} on {os.cpu_count()} cores during "
+                     f"this run, so other processes shared the CPU; ratios between configurations are more "
+                     f"trustworthy than absolute times.")
     auto = _get(records, "p2-qauto-mumps")
     auto_note = None
     if auto is not None and auto.get("automatic_quadrature"):

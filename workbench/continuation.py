@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from workbench.failures import StudyFailure
 from workbench.nonlinear import NewtonSolver, SolveReport
 
 
-class LoadSteppingError(RuntimeError):
+class LoadSteppingError(StudyFailure):
     """The load could not be reached; the message says how far it got and what to try."""
 
 

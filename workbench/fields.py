@@ -53,18 +53,34 @@ class FieldWriter:
             target.interpolate(expression)
         return [target for target, _ in self._targets]
 
-    def write(self, time: float = 0.0) -> list[str]:
-        """Write one snapshot; returns the file names written."""
-        functions = self.functions()
+    def start(self) -> list[str]:
+        """Write the mesh and facet groups; returns the file names."""
         comm = self.disc.comm
-        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
-        with compat.xdmf_file(comm, str(self.directory / names[0])) as xdmf:
+        with compat.xdmf_file(comm, str(self.directory / f"{self.name}.xdmf"), "w") as xdmf:
             xdmf.write_mesh(self.disc.shell.mesh)
             xdmf.write_meshtags(self.disc.shell.facet_tags)
+        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
+        if self.vtk_too:
+            self._vtk = compat.vtk_file(comm, str(self.directory / f"{self.name}.pvd"))
+            names.append(f"{self.name}.pvd")
+        return names
+
+    def append(self, time: float) -> None:
+        """Add one snapshot at ``time``; the file is closed again, so a killed run leaves it readable."""
+        functions = self.functions()
+        with compat.xdmf_file(self.disc.comm, str(self.directory / f"{self.name}.xdmf"), "a") as xdmf:
             for function in functions:
                 xdmf.write_function(function, time)
         if self.vtk_too:
-            with compat.vtk_file(comm, str(self.directory / f"{self.name}.pvd")) as vtk:
-                vtk.write_function([self.disc.u], time)
-            names.append(f"{self.name}.pvd")
+            self._vtk.write_function([self.disc.u], time)
+
+    def close(self) -> None:
+        if self.vtk_too:
+            self._vtk.close()
+
+    def write(self, time: float = 0.0) -> list[str]:
+        """A single snapshot: mesh and fields."""
+        names = self.start()
+        self.append(time)
+        self.close()
         return names

@@ -107,7 +107,7 @@ class NewtonSolver:
         start = time.perf_counter()
         self._residual = compat.compile_form(residual_form)
         self._jacobian = compat.compile_form(ufl.derivative(residual_form, u, ufl.TrialFunction(u.function_space)))
-        self._det_F = _QuadratureMin(ufl.det(ufl.Identity(3) + ufl.grad(u)), u.function_space.mesh, settings.quadrature_degree)
+        self._det_F = QuadratureMin(ufl.det(ufl.Identity(3) + ufl.grad(u)), u.function_space.mesh, settings.quadrature_degree)
         timings.compile += time.perf_counter() - start
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
@@ -193,7 +193,7 @@ def rigid_body_modes(V, template: PETSc.Vec) -> PETSc.NullSpace:
     return PETSc.NullSpace().create(vectors=modes)
 
 
-class _QuadratureMin:
+class QuadratureMin:
     """Global minimum of a scalar UFL expression over the quadrature points."""
 
     def __init__(self, expr, mesh, degree: int):

@@ -85,3 +85,36 @@ def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonl
     ax.set_title(title, fontsize=9)
     names.append(_save(fig, directory / "load_curve.png"))
     return names
+
+
+def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear_static) -> list[str]:
+    """Inner and outer displacement against time (Figs 2.12-2.14) and the energy history."""
+    t = history.column("time")
+    omega = linear["breathing_frequency"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    faces = (("inner", motion.inner_displacement, linear_static.inner_displacement),
+             ("outer", motion.outer_displacement, linear_static.outer_displacement))
+    for ax, (face, reference, amplitude) in zip(axes, faces):
+        ax.plot(t, history.column(f"{face}_radial_displacement"), "-", color="tab:blue", lw=2, label="3D")
+        ax.plot(motion.t, reference, "--", color="k", lw=1.2, label="1D nonlinear")
+        ax.plot(t, amplitude * np.cos(omega * t), ":", color="tab:red", lw=1.5,
+                label="linear breathing mode, u_lin(0) cos(omega_1 t)")
+        ax.axhline(0, color="grey", lw=0.5)
+        ax.set_ylabel(f"{face} (r - R) / R_I")
+        ax.grid(alpha=0.3)
+    axes[0].axvline(linear["collapse_time"], color="tab:red", lw=0.8, ls=":")
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlabel(f"t / gamma  (gamma = sqrt(rho R_I^2 / mu) = {scene.time_scale:.4g} s)")
+    fig.suptitle(f"collapse from p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, "
+                 f"R_O/R_I = {scene.outer_ratio:.4g}")
+    names = [_save(fig, directory / "collapse.png")]
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for key, label in (("kinetic_energy", "kinetic"), ("strain_energy", "strain"), ("total_energy", "total")):
+        ax.plot(t, history.column(key), label=label)
+    ax.set_xlabel("t / gamma")
+    ax.set_ylabel("energy / (mu R_I^3)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    names.append(_save(fig, directory / "energy.png"))
+    return names

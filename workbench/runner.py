@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 from types import ModuleType
 
-from workbench.continuation import LoadSteppingError
+from workbench.failures import StudyFailure
 from workbench.outputs import RunOutput, provenance
 from workbench.scene import Scene
 
@@ -35,7 +35,7 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
     try:
         summary.update(study.run(scene, out))
         status = 0
-    except LoadSteppingError as error:
+    except StudyFailure as error:
         summary.update({"converged": False, "failure": str(error)})
         out.log(f"error: {error}")
         status = 1

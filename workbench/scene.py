@@ -161,7 +161,7 @@ def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
 
 # ---------------------------------------------------------------- the schema
 
-STUDY_TYPES: tuple[str, ...] = ("inflation",)
+STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse")
 
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
@@ -192,6 +192,17 @@ FIELDS: tuple[Field, ...] = (
     _field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
     _field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     _field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
+    _field("study.end_periods", float, "1", 1.5, gt(0), le(1000),
+           doc="collapse: end time in periods 2π/ω₁ of the linear breathing mode (used when `study.end_time` is 0)"),
+    _field("study.end_time", float, "s", 0.0, ge(0), doc="collapse: end time in seconds; `0` means `study.end_periods`"),
+    _field("study.steps_per_period", int, "1", 100, ge(8), le(100000),
+           doc="collapse: time step = linear breathing period / this (used when `study.time_step` is 0)"),
+    _field("study.time_step", float, "s", 0.0, ge(0), doc="collapse: fixed (or initial, if adaptive) time step in seconds; `0` means `study.steps_per_period`"),
+    _field("study.time_adapt", ("none", "basic"), "", "none", doc="collapse: `none` for a fixed step, `basic` for PETSc's error-based TSAdapt"),
+    _field("study.rho_inf", float, "1", 0.9, ge(0), le(1),
+           doc="collapse: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
+    _field("study.refactor_every", int, "1", 10, ge(0), le(1000),
+           doc="collapse: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
@@ -203,6 +214,7 @@ FIELDS: tuple[Field, ...] = (
     _field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
     _field("output.fields", bool, "", True, doc="write the solution fields"),
     _field("output.plots", bool, "", True, doc="write the plots"),
+    _field("output.snapshot_every", int, "1", 10, ge(0), doc="collapse: write the fields every this many steps (`0`: only the first and last)"),
 )
 
 _BY_KEY: dict[str, Field] = {f.key: f for f in FIELDS}

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-STUDIES = {"inflation": "workbench.studies.inflation"}
+STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse"}
 
 
 def study_module(name: str) -> ModuleType:

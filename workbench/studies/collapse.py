@@ -1,0 +1,161 @@
+"""Dynamic collapse (thesis 2.5, 2.7): release the inflated shell and follow it in time.
+
+The initial state is the converged inflation equilibrium of the same scene,
+at rest. At t = 0 the pressure term is dropped (both faces traction free)
+and the shell moves by rho_0 u_tt = Div P, integrated by TSALPHA2. The
+collapse time is the first time the surface-mean inner radius returns to
+its stress-free value. References: the linear pi / (2 omega_1), omega_1 the
+lowest root of det M(i omega) (2.154), and the nonlinear 1D radial
+elastodynamics of the same energy at the same load.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from workbench import plots
+from workbench.dynamics import DynamicsError, DynamicsSettings, Elastodynamics, StepState
+from workbench.fields import FieldWriter
+from workbench.outputs import RunOutput
+from workbench.quantities import Measures
+from workbench.references import breathing, radial_dynamics
+from workbench.signals import oscillation_metrics
+from workbench.scene import Scene
+from workbench.studies import inflation
+from workbench import compat
+
+METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
+
+
+def validate(scene: Scene) -> None:
+    """The inflated initial state must exist: the load must be below the limit pressure."""
+    inflation.check_below_limit(scene)
+
+
+def time_settings(scene: Scene, omega_1: float) -> tuple[float, float]:
+    """(time step, end time), nondimensional, from the scene (seconds or linear periods)."""
+    period = 2 * math.pi / omega_1
+    st = scene.study
+    end = st.end_time / scene.time_scale if st.end_time else st.end_periods * period
+    dt = st.time_step / scene.time_scale if st.time_step else period / st.steps_per_period
+    if dt >= end:
+        raise ValueError(f"study.time_step: the step ({dt * scene.time_scale:.3g} s) must be shorter than the end time "
+                         f"({end * scene.time_scale:.3g} s)")
+    return dt, end
+
+
+def run(scene: Scene, out: RunOutput) -> dict:
+    """The collapse study; returns its part of summary.json."""
+    comm, log = out.comm, out.log
+    nu, ratio, p_hat = scene.material.poisson_ratio, scene.outer_ratio, scene.pressure_ratio
+    omega_1 = breathing.breathing_frequency(ratio, nu)
+    dt, end = time_settings(scene, omega_1)
+    log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
+        f"({math.pi / (2 * omega_1) * scene.time_scale * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {scene.time_scale:.4g} s)")
+    motion = radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
+    log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}")
+
+    problem = inflation.setup(scene, comm, log)
+    log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
+    problem.ramp(log)
+    disc = problem.disc
+    settings = DynamicsSettings(
+        time_step=dt,
+        end_time=end,
+        rho_inf=scene.study.rho_inf,
+        adaptive=scene.study.time_adapt == "basic",
+        refactor_every=scene.study.refactor_every,
+        newton=inflation.newton_settings(scene),
+    )
+    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
+    measures = Measures(disc)
+    strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
+    copies = disc.sector_copies
+    energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
+    history = out.history()
+    writer = FieldWriter(disc, problem.material, out.directory) if scene.output.fields else None
+    files = writer.start() if writer else []
+    every = scene.output.snapshot_every
+
+    def record(step: int, t: float, iterations: int) -> None:
+        m = measures.evaluate()
+        kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
+        strain_energy = copies * compat.assemble_scalar(strain, comm)
+        history.append({
+            "step": step, "time": t, "time_s": t * scene.time_scale,
+            "inner_radial_displacement": m.inner_radial_displacement,
+            "outer_radial_displacement": m.outer_radial_displacement,
+            "inner_spread": m.inner_spread, "outer_spread": m.outer_spread,
+            "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
+            "total_energy_j": (kinetic + strain_energy) * energy_scale,
+            "newton_iterations": iterations,
+        })
+        if writer and (step == 0 or (every and step % every == 0)):
+            writer.append(t)
+
+    record(0, 0.0, 0)
+    log(f"released: integrating {end / dt:.0f} steps of generalised-alpha (rho_inf = {settings.rho_inf}, "
+        f"{'adaptive' if settings.adaptive else 'fixed'} step, LU reused for {max(settings.refactor_every, 1)} Jacobians)")
+    progress_every = max(1, int(end / dt) // 10)
+
+    def on_step(state: StepState) -> None:
+        record(state.step, state.time, state.newton_iterations)
+        if state.step % progress_every == 0:
+            row = history.rows[-1]
+            log(f"  t = {state.time:.4g} ({100 * state.time / end:.0f} %): inner (r - R)/R_I = "
+                f"{row['inner_radial_displacement']:+.5f}, energy {row['total_energy']:.6g}, "
+                f"{state.newton_iterations} Newton its, {state.seconds:.2f} s/step")
+
+    try:
+        steps = dynamics.run(on_step, "for a load near the limit pressure the motion is large; try more steps per period")
+    finally:
+        if writer:
+            writer.close()
+    if writer and every and steps % every:
+        writer.append(history.rows[-1]["time"])
+
+    t = history.column("time")
+    energy = history.column("total_energy")
+    metrics = oscillation_metrics(t, history.column("inner_radial_displacement"), history.column("outer_radial_displacement"))
+    missing = [key for key in ("collapse_time", "period") if metrics[key] is None]
+    if missing:
+        raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before {' and '.join(missing)} could be measured; "
+                            f"raise study.end_periods (now {scene.study.end_periods})")
+    results = {
+        **metrics,
+        "collapse_time_s": metrics["collapse_time"] * scene.time_scale,
+        "period_s": metrics["period"] * scene.time_scale,
+        "energy_drift": float(np.max(np.abs(energy - energy[0])) / energy[0]),
+        "initial_strain_energy_j": energy[0] * energy_scale,
+        "max_inner_spread": float(history.column("inner_spread").max()),
+        "steps": steps,
+        "time_step": dt,
+    }
+    linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
+    radial_1d = {key: getattr(motion, key) for key in METRICS}
+    reference = {"linear": linear, "radial_1d": radial_1d}
+    error = {
+        "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
+        "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS if radial_1d[key] is not None},
+    }
+    log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
+        f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
+        f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
+    if scene.output.plots and comm.rank == 0:
+        files += plots.collapse_plots(out.directory, scene, history, motion, linear, inflation.references(scene)[0])
+    return {
+        "converged": True,
+        "dofs": disc.dofs,
+        "mesh": disc.shell.report.as_dict(),
+        "results": results,
+        "reference": reference,
+        "error": error,
+        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict()},
+        "files": files,
+    }
+
+
+def _relative(value: float, reference: float) -> float:
+    return abs(value - reference) / abs(reference)
