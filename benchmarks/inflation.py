@@ -528,6 +528,14 @@ def _ok(r):
     return r is not None and r["status"] == "ok"
 
 
+def _failure_summary(r: dict) -> str:
+    text = f"{r['linear_solver']} failed ({r['reason'].split('; columns')[0]})"
+    if r.get("newton_iterations") and r.get("linear_solve_s") is not None:
+        text += (f", averaging {r['ksp_iterations'] / r['newton_iterations']:.0f} KSP iterations and "
+                 f"{r['linear_solve_s'] / r['newton_iterations']:.1f} s of linear solve per Newton iteration")
+    return text
+
+
 def defaults_paragraph(records: list[dict]) -> str:
     """The defaults and why, from the measured records only."""
     parts = []
@@ -541,7 +549,7 @@ def defaults_paragraph(records: list[dict]) -> str:
         s = f"Linear solver: per Newton iteration the linear solve took {', '.join(text)}"
         failed = [r for r in solvers if r is not None and not _ok(r)]
         if failed:
-            s += "; " + "; ".join(f"{r['linear_solver']} failed ({r['reason'][:160]})" for r in failed)
+            s += "; " + "; ".join(_failure_summary(r) for r in failed)
         s += f". The fastest measured was {fastest['linear_solver']}"
         if fastest["linear_solver"] == "mumps":
             s += ", which supports keeping MUMPS as the default."

@@ -119,17 +119,24 @@ def run(scene: Scene, out: RunOutput) -> dict:
     t = history.column("time")
     energy = history.column("total_energy")
     metrics = oscillation_metrics(t, history.column("inner_radial_displacement"), history.column("outer_radial_displacement"))
-    missing = [key for key in ("collapse_time", "period") if metrics[key] is None]
-    if missing:
-        raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before {' and '.join(missing)} could be measured; "
-                            f"raise study.end_periods (now {scene.study.end_periods})")
+    if metrics["collapse_time"] is None:
+        raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before the inner face returned to its stress-free "
+                            f"radius; raise study.end_periods (now {scene.study.end_periods})")
+    if metrics["period"] is None:
+        log(f"note: the run ended before a full period (needs about 1.3 periods); results.period is null")
+    spread = history.column("inner_spread")
+    amplitude = abs(history.rows[0]["inner_radial_displacement"])
+    if spread.max() > 0.01 * amplitude:
+        log(f"note: non-spherical motion grew from {spread[0]:.2g} to {spread.max():.2g} R_I (RMS over the inner face), "
+            f"{spread.max() / amplitude:.1%} of the initial displacement, growing while the shell is compressed (dynamic buckling), which the "
+            f"1D reference cannot show")
     results = {
         **metrics,
         "collapse_time_s": metrics["collapse_time"] * scene.time_scale,
-        "period_s": metrics["period"] * scene.time_scale,
+        "period_s": metrics["period"] * scene.time_scale if metrics["period"] is not None else None,
         "energy_drift": float(np.max(np.abs(energy - energy[0])) / energy[0]),
         "initial_strain_energy_j": energy[0] * energy_scale,
-        "max_inner_spread": float(history.column("inner_spread").max()),
+        "max_inner_spread": float(spread.max()),
         "steps": steps,
         "time_step": dt,
     }
@@ -138,7 +145,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     reference = {"linear": linear, "radial_1d": radial_1d}
     error = {
         "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
-        "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS if radial_1d[key] is not None},
+        "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS},
     }
     log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
         f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
@@ -157,5 +164,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     }
 
 
-def _relative(value: float, reference: float) -> float:
+def _relative(value: float | None, reference: float | None) -> float | None:
+    """|value - reference| / |reference|, or None when either was not measured."""
+    if value is None or reference is None:
+        return None
     return abs(value - reference) / abs(reference)

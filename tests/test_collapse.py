@@ -1,0 +1,83 @@
+"""The 3D collapse study against the linear det M root and the nonlinear 1D radial dynamics."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import REPO, command, run_in_process
+
+COLLAPSE = REPO / "runs" / "collapse.toml"
+#: Long enough for the first return to the stress-free radius (about 0.26 periods), not the period.
+SHORT = ["study.end_periods=0.3"]
+
+
+@pytest.mark.parametrize("nu, outer_ratio", [(0.48, 1.02), (0.3, 1.1)])
+def test_small_load_collapse_time_is_the_linear_one(tmp_path, nu, outer_ratio):
+    """At p = 1e-4 mu the collapse time is pi/(2 omega_1) within 0.5 % (omega_1 the root of det M, 2.154).
+
+    Two (nu, R_O/R_I) pairs, so a wrong wave speed, a wrong beta or a wrong
+    mass scaling shows. For the thick shell the first crossing also carries
+    thickness modes that pi/(2 omega_1) ignores (0.15 %, see the 1D reference).
+    """
+    summary = run_in_process(tmp_path, [
+        f"material.poisson_ratio={nu}", f"geometry.outer_radius={outer_ratio * 1e-6}",
+        "load.inner_pressure=2000.0", "study.load_steps=1", *SHORT,
+    ], COLLAPSE)
+    assert summary["converged"] is True
+    assert summary["error"]["linear"]["collapse_time"] < 5e-3
+    assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3
+
+
+def test_headline_collapse_matches_nonlinear_1d(tmp_path):
+    """At the thesis's load (p/mu = 0.01) the 3D collapse time is the 1D nonlinear one within 0.5 %.
+
+    Measured 7e-4 at the default step (T/100); the linear theory is 5.4 % short
+    here, which the test pins too, since it is the point of the nonlinear model.
+    """
+    summary = run_in_process(tmp_path, SHORT, COLLAPSE)
+    results, error = summary["results"], summary["error"]
+    assert error["radial_1d"]["collapse_time"] < 5e-3
+    assert error["radial_1d"]["outer_collapse_time"] < 5e-3
+    assert 0.045 < error["linear"]["collapse_time"] < 0.065
+    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * summary["nondimensional"]["time_scale_s"])
+    assert 3.6e-9 < results["collapse_time_s"] < 3.75e-9
+
+
+@pytest.mark.slow
+def test_energy_is_conserved_with_rho_inf_one(tmp_path):
+    """With rho_inf = 1 (no numerical damping) the total energy drifts by less than 1e-4 over 5 periods.
+
+    At p = 1e-3 mu: the compressive swing (0.5 % hoop strain) stays below the
+    shell's buckling strain (about 0.7 %). At the thesis's load it does not,
+    non-spherical modes grow, and energy is no longer a test of the integrator.
+    """
+    summary = run_in_process(tmp_path, ["study.rho_inf=1.0", "study.end_periods=5", "geometry.mesh_size=1.2e-7",
+                                        "load.inner_pressure=2e4", "study.load_steps=2"], COLLAPSE)
+    assert summary["results"]["energy_drift"] < 1e-4
+    assert summary["error"]["radial_1d"]["period"] < 2e-3
+
+
+def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
+    """A time step whose Newton solve cannot converge stops the run: reason, time, advice; no results."""
+    summary = run_in_process(tmp_path, ["study.refactor_every=1000", "solver.max_iterations=2", *SHORT], COLLAPSE)
+    assert summary["converged"] is False and "results" not in summary
+    assert "t = 0 (step 1)" in summary["failure"] and "SNES DIVERGED" in summary["failure"]
+    assert "study.time_step" in summary["failure"]
+    history = (tmp_path / "out" / "history.csv").read_text().splitlines()
+    assert len(history) == 2  # the header and the released state at t = 0, readable
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_collapse_time(tmp_path):
+    """mpirun -n 2 gives the serial collapse time to 1e-6."""
+    times = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"n{ranks}"
+        result = command(["run", str(COLLAPSE), "--out", str(out), "--quiet", "--set", "output.plots=false",
+                          "--set", "output.fields=false", "--set", "study.end_periods=0.3",
+                          "--set", "geometry.mesh_size=1.2e-7"], ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        times[ranks] = json.loads((out / "summary.json").read_text())["results"]["collapse_time"]
+    assert times[2] == pytest.approx(times[1], rel=1e-6)
