@@ -10,7 +10,7 @@ DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
         python3-slepc4py-real python3-mpi4py python3-h5py python3-matplotlib \
         python3-scipy python3-pytest python3-tomli-w python3-venv python3-pip \
         libopenblas0-pthread openmpi-bin
-SCENE ?= runs/inflation.toml
+SCENE ?= runs/collapse.toml
 PYTEST_ARGS ?=
 
 export OMPI_ALLOW_RUN_AS_ROOT := 1
@@ -45,6 +45,7 @@ test: setup
 
 bench: setup
 	$(PY) benchmarks/inflation.py
+	$(PY) benchmarks/collapse.py
 
 clean:
 	rm -rf $(VENV) results *.egg-info

@@ -91,7 +91,7 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
     """Inner and outer displacement against time (Figs 2.12-2.14) and the energy history."""
     t = history.column("time")
     omega = linear["breathing_frequency"]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True, gridspec_kw={"height_ratios": [3, 3, 2]})
     faces = (("inner", motion.inner_displacement, linear_static.inner_displacement),
              ("outer", motion.outer_displacement, linear_static.outer_displacement))
     for ax, (face, reference, amplitude) in zip(axes, faces):
@@ -102,9 +102,13 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
         ax.axhline(0, color="grey", lw=0.5)
         ax.set_ylabel(f"{face} (r - R) / R_I")
         ax.grid(alpha=0.3)
-    axes[0].axvline(linear["collapse_time"], color="tab:red", lw=0.8, ls=":")
+    axes[0].axvline(linear["collapse_time"], color="tab:red", lw=0.8, ls=":", label="linear collapse time")
+    axes[0].axvline(motion.collapse_time, color="k", lw=0.8, ls="--", label="1D nonlinear collapse time")
     axes[0].legend(fontsize=8)
-    axes[1].set_xlabel(f"t / gamma  (gamma = sqrt(rho R_I^2 / mu) = {scene.time_scale:.4g} s)")
+    axes[2].semilogy(t, history.column("inner_spread"), color="tab:purple")
+    axes[2].set_ylabel("RMS non-spherical\n(r - R) / R_I, inner")
+    axes[2].grid(alpha=0.3)
+    axes[2].set_xlabel(f"t / gamma  (gamma = sqrt(rho R_I^2 / mu) = {scene.time_scale:.4g} s)")
     fig.suptitle(f"collapse from p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, "
                  f"R_O/R_I = {scene.outer_ratio:.4g}")
     names = [_save(fig, directory / "collapse.png")]
