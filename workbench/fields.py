@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import ufl
+from mpi4py import MPI
 
 from forms.material import NeoHookean
 from workbench import compat
@@ -84,3 +86,31 @@ class FieldWriter:
         self.append(time)
         self.close()
         return names
+
+
+class ModeWriter:
+    """Mode shapes as one XDMF series (one mode per 'time' = its index) for ParaView to step through."""
+
+    def __init__(self, disc: Discretisation, directory: Path, name: str = "modes"):
+        self.disc = disc
+        self.path = directory / f"{name}.xdmf"
+        self.names = [f"{name}.xdmf", f"{name}.h5"]
+        self._mode = compat.function(disc.V, "mode")
+        space = compat.vector_space(disc.shell.mesh, compat.mesh_geometry_degree(disc.shell.mesh))
+        self._out = compat.function(space, "mode_shape")
+        self._expression = compat.interpolation_expression(self._mode, space)
+
+    def write(self, pairs, modes: list[dict]) -> list[str]:
+        """Each mode normalised to a unit maximum displacement, at 'time' = its index."""
+        comm = self.disc.comm
+        with compat.xdmf_file(comm, str(self.path), "w") as xdmf:
+            xdmf.write_mesh(self.disc.shell.mesh)
+            for pair, mode in zip(pairs, modes):
+                pair.vector.copy(self._mode.vector)
+                compat.scatter_forward(self._mode)
+                self._out.interpolate(self._expression)
+                peak = comm.allreduce(float(np.abs(self._out.x.array).max(initial=0.0)), op=MPI.MAX)
+                if peak > 0:
+                    self._out.x.array[:] /= peak
+                xdmf.write_function(self._out, float(mode["index"]))
+        return self.names

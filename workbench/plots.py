@@ -122,3 +122,22 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
     ax.legend()
     names.append(_save(fig, directory / "energy.png"))
     return names
+
+
+def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float) -> list[str]:
+    """omega against degree n, by kind, with the exact breathing root marked."""
+    fig, ax = plt.subplots(figsize=(8, 5))
+    styles = {"spheroidal": ("o", "tab:blue"), "torsional": ("s", "tab:orange"), "rigid": ("x", "grey")}
+    for kind, (marker, color) in styles.items():
+        chosen = [m for m in modes if m["kind"] == kind]
+        if chosen:
+            ax.scatter([m["degree"] for m in chosen], [m["omega"] for m in chosen], marker=marker, color=color,
+                       label=kind, s=[20 + 60 * m["radial_participation"] for m in chosen])
+    ax.axhline(omega_exact, color="k", ls="--", lw=1, label=f"exact breathing root of det M, omega = {omega_exact:.5g}")
+    ax.set_xlabel("spherical-harmonic degree n")
+    ax.set_ylabel("omega (t in units of sqrt(rho R_I^2 / mu)); marker size: radial participation")
+    ax.set_title(f"modes near omega = {np.median([m['omega'] for m in modes]):.4g}: nu = {scene.material.poisson_ratio}, "
+                 f"R_O/R_I = {scene.outer_ratio:.4g}, {scene.geometry.sector}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return [_save(fig, directory / "spectrum.png")]

@@ -161,7 +161,7 @@ def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
 
 # ---------------------------------------------------------------- the schema
 
-STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse")
+STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes")
 
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
@@ -203,6 +203,9 @@ FIELDS: tuple[Field, ...] = (
            doc="collapse: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
     _field("study.refactor_every", int, "1", 10, ge(0), le(1000),
            doc="collapse: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
+    _field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
+    _field("study.target_frequency", float, "Hz", 0.0, ge(0),
+           doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),

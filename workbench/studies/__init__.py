@@ -10,7 +10,8 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse"}
+STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
+           "modes": "workbench.studies.modes"}
 
 
 def study_module(name: str) -> ModuleType:

@@ -1,0 +1,72 @@
+"""The modes study (SLEPc) against the exact frequency equations of a hollow elastic sphere."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import REPO, command, run_in_process
+from workbench.modeshapes import HarmonicBasis, mirror_octant, real_harmonic
+
+MODES = REPO / "runs" / "modes.toml"
+
+
+@pytest.mark.parametrize("nu, outer_ratio", [(0.48, 1.02), (0.3, 1.02), (0.45, 1.1)])
+def test_breathing_frequency_is_the_exact_root(tmp_path, nu, outer_ratio):
+    """The breathing mode of the octant is within 0.1 % of the root of det M (2.154); measured ~2e-6.
+
+    It is found by its shape (n = 0, radial participation ~1), not its index:
+    for the thin shells dozens of bending modes lie below it.
+    """
+    summary = run_in_process(tmp_path, [f"material.poisson_ratio={nu}", f"geometry.outer_radius={outer_ratio * 1e-6}"], MODES)
+    results = summary["results"]
+    assert summary["error"]["linear"]["breathing_frequency"] < 1e-3
+    breathing = results["modes"][results["breathing_mode_index"]]
+    assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
+    assert breathing["radial_participation"] > 0.99
+    assert results["breathing_collapse_time"] == pytest.approx(np.pi / (2 * results["breathing_frequency"]))
+    assert results["modes_below_breathing"] >= sum(m["omega"] < results["breathing_frequency"] for m in results["modes"])
+
+
+def test_thesis_shell_has_many_modes_below_breathing(tmp_path):
+    """For R_O/R_I = 1.02 the breathing mode is not the lowest: matrix inertia counts the symmetric modes below it."""
+    summary = run_in_process(tmp_path, [], MODES)
+    results = summary["results"]
+    assert results["breathing_mode_index"] > 0
+    assert results["modes_below_breathing"] > 20  # 36 measured in the octant's symmetric subspace
+
+
+def test_harmonic_fit_recognises_degree_and_family():
+    """A pure radial Y_3^1 field and a pure toroidal n = 2 field are classified as such."""
+    rng = np.random.default_rng(3)
+    points = rng.standard_normal((600, 3))
+    points /= np.linalg.norm(points, axis=1)[:, None]
+    basis = HarmonicBasis(points, max_degree=6)
+    radial = real_harmonic(3, 1, points)[:, None] * points
+    shares = basis.shares(radial)
+    assert shares[("spheroidal", 3)] > 0.999
+    rotation_like = np.cross(points, np.array([0.0, 0.0, 1.0])) * points[:, 2:3]  # e_r x grad(z^2): toroidal n = 2
+    assert basis.shares(rotation_like)[("torsional", 2)] > 0.999
+
+
+def test_mirroring_keeps_symmetric_fields_symmetric():
+    """The octant's mirror images of a symmetric field are the field itself on the other octants."""
+    points = np.abs(np.random.default_rng(1).standard_normal((50, 3)))
+    field = points * np.array([2.0, 3.0, 5.0])  # u_i proportional to x_i: odd in x_i, symmetric about every plane
+    all_points, all_values = mirror_octant(points, field)
+    assert np.allclose(all_values, all_points * np.array([2.0, 3.0, 5.0]))
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_breathing_frequency(tmp_path):
+    """mpirun -n 2 finds the same breathing frequency as serial (1e-8)."""
+    found = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"n{ranks}"
+        result = command(["run", str(MODES), "--out", str(out), "--quiet", "--set", "output.plots=false",
+                          "--set", "output.fields=false"], ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        found[ranks] = json.loads((out / "summary.json").read_text())["results"]["breathing_frequency"]
+    assert found[2] == pytest.approx(found[1], rel=1e-8)

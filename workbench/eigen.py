@@ -1,0 +1,95 @@
+"""Generalised eigenproblems K phi = omega^2 M phi with SLEPc (Krylov-Schur, shift-invert).
+
+The shift sigma is always a positive target omega^2: a free shell's six
+rigid-body modes make K singular, so sigma = 0 would factorise a singular
+matrix. Dirichlet rows carry 1 in K and 0 in M, so constrained dofs map to
+infinite eigenvalues, far from any target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from petsc4py import PETSc
+from slepc4py import SLEPc
+
+from workbench.failures import StudyFailure
+
+
+class EigenError(StudyFailure):
+    """SLEPc did not converge the requested eigenpairs."""
+
+
+@dataclass(frozen=True)
+class Eigenpair:
+    omega_squared: float
+    vector: PETSc.Vec
+    residual: float  # SLEPc's relative error estimate
+
+    @property
+    def omega(self) -> float:
+        """Nondimensional angular frequency (negative omega^2 gives a negative value: unstable)."""
+        return float(np.sign(self.omega_squared) * np.sqrt(abs(self.omega_squared)))
+
+
+def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, symmetric: bool,
+                       tol: float = 1e-10) -> list[Eigenpair]:
+    """The ``count`` eigenpairs with omega^2 nearest ``target`` (> 0), sorted by omega^2."""
+    if not target > 0:
+        raise ValueError(f"the shift-invert target omega^2 must be positive, got {target}")
+    eps = SLEPc.EPS().create(K.getComm())
+    eps.setOperators(K, M)
+    eps.setProblemType(SLEPc.EPS.ProblemType.GHEP if symmetric else SLEPc.EPS.ProblemType.GNHEP)
+    eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
+    eps.setDimensions(count, max(2 * count + 10, 40))
+    eps.setTarget(target)
+    eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+    eps.setTolerances(tol, 500)
+    st = eps.getST()
+    st.setType(SLEPc.ST.Type.SINVERT)
+    st.setShift(target)
+    ksp = st.getKSP()
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    eps.solve()
+    converged = eps.getConverged()
+    if converged < count:
+        raise EigenError(f"SLEPc converged {converged} of {count} eigenpairs near omega^2 = {target:.6g} "
+                         f"(reason {eps.getConvergedReason()}); try fewer study.modes or another target")
+    pairs = []
+    for i in range(converged):
+        vector = K.createVecRight()
+        value = eps.getEigenpair(i, vector)
+        pairs.append(Eigenpair(float(value.real), vector, float(eps.computeError(i))))
+    eps.destroy()
+    pairs.sort(key=lambda pair: abs(pair.omega_squared - target))
+    return sorted(pairs[:count], key=lambda pair: pair.omega_squared)
+
+
+def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float) -> int:
+    """Number of eigenvalues omega^2 < sigma, from the inertia of K - sigma M (Sylvester's law).
+
+    Uses a MUMPS LDL^T factorisation, so K must be symmetric. Dirichlet rows
+    (1 in K, 0 in M) are positive and not counted.
+    """
+    A = K.duplicate(copy=True)
+    A.axpy(-sigma, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    ksp = PETSc.KSP().create(K.getComm())
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("cholesky")
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    factor = pc.getFactorMatrix()
+    factor.setMumpsIcntl(13, 1)  # inertia must not be computed on a ScaLAPACK root
+    factor.setMumpsIcntl(24, 1)
+    ksp.setUp()
+    negative, _, _ = pc.getFactorMatrix().getInertia()
+    ksp.destroy()
+    A.destroy()
+    return int(negative)

@@ -1,0 +1,141 @@
+"""Modal analysis (SLEPc): K phi = omega^2 M phi about the reference or an inflated state.
+
+K is the tangent stiffness of the scene's declared terms at the equilibrium
+of ``load.inner_pressure`` (zero: the stress-free reference; otherwise the
+inflated state, geometric and load stiffness included); M is the mass form,
+the linearisation of the inertia term. Modes are found around a target by
+shift-invert, classified by shape (rigid, torsional, spheroidal; degree n;
+radial participation), and the breathing mode (n = 0) is picked by its
+shape, never by its index.
+
+Octant scenes keep their symmetry planes: only modes symmetric about the
+three planes exist there, which leaves the breathing mode and removes the
+rigid modes by construction; the full shell is left free (its six rigid
+modes sit at omega = 0, far from a positive shift).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import ufl
+
+from forms import residual
+from forms.inertia import Inertia
+from forms.loads import FollowerPressure
+from workbench import compat, plots
+from workbench.eigen import EigenError, count_below, solve_eigenproblem
+from workbench.fields import ModeWriter
+from workbench.modeshapes import ModeClassifier, group_modes
+from workbench.outputs import RunOutput
+from workbench.references import breathing
+from workbench.scene import Scene
+from workbench.studies import inflation
+
+BREATHING_RADIAL_PARTICIPATION = 0.9
+
+
+def validate(scene: Scene) -> None:
+    """A prestressed state must exist (load below the limit pressure)."""
+    inflation.check_below_limit(scene)
+
+
+def target_omega(scene: Scene) -> float:
+    """The shift: study.target_frequency (Hz), or the thin-membrane breathing estimate."""
+    if scene.study.target_frequency:
+        return 2 * math.pi * scene.study.target_frequency * scene.time_scale
+    return breathing.membrane_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+
+
+def run(scene: Scene, out: RunOutput) -> dict:
+    """The modes study; returns its part of summary.json."""
+    comm, log = out.comm, out.log
+    problem = inflation.setup(scene, comm, log)
+    prestressed = scene.load.inner_pressure != 0.0
+    if prestressed:
+        log(f"prestress: inflating to p/mu = {scene.pressure_ratio:.6g}")
+        problem.ramp(log)
+        problem.pressure.value = scene.pressure_ratio
+    disc = problem.disc
+    terms = (problem.material, FollowerPressure("inner", problem.pressure)) if prestressed else (problem.material,)
+    du = ufl.TrialFunction(disc.V)
+    stiffness = ufl.derivative(residual(terms, disc.ctx), disc.u, du)
+    acceleration = compat.function(disc.V, "acceleration")
+    mass = ufl.derivative(Inertia(acceleration).residual(disc.ctx), acceleration, du)
+    bcs = disc.bcs if disc.shell.sector == "octant" else []
+    K = compat.assemble_matrix(compat.compile_form(stiffness), bcs, diagonal=1.0)
+    M = compat.assemble_matrix(compat.compile_form(mass), bcs, diagonal=0.0)
+    omega_target = target_omega(scene)
+    count = scene.study.modes
+    log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
+        f"({omega_target / (2 * math.pi * scene.time_scale) / 1e6:.4g} MHz), shift-invert, "
+        f"{'prestressed' if prestressed else 'reference'} state, {len(bcs)} constraint sets")
+    start = time.perf_counter()
+    pairs = solve_eigenproblem(K, M, omega_target ** 2, count, symmetric=not prestressed)
+    eigensolve_seconds = time.perf_counter() - start
+    omega_exact = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+    classifier = ModeClassifier(disc, rigid_omega=1e-3 * omega_exact)
+    classify_start = time.perf_counter()
+    modes = []
+    hz = 1.0 / (2 * math.pi * scene.time_scale)
+    for index, pair in enumerate(pairs):
+        shape = classifier.classify(pair.vector, pair.omega)
+        modes.append({
+            "index": index, "omega": pair.omega, "frequency_hz": pair.omega * hz, "kind": shape.kind,
+            "degree": shape.degree, "degree_share": shape.degree_share,
+            "radial_participation": shape.radial_participation, "residual": pair.residual,
+        })
+        log(f"  mode {index:3d}: omega = {pair.omega:10.6g} ({pair.omega * hz / 1e6:8.4f} MHz) {shape.kind:10s} "
+            f"n = {shape.degree} (share {shape.degree_share:.2f}), radial participation {shape.radial_participation:.3f}")
+    classify_seconds = time.perf_counter() - classify_start
+    breathing_modes = [m for m in modes if m["kind"] == "spheroidal" and m["degree"] == 0
+                       and m["radial_participation"] > BREATHING_RADIAL_PARTICIPATION]
+    if not breathing_modes and not scene.study.target_frequency:
+        raise EigenError(f"no breathing mode (spheroidal, n = 0, radial participation > "
+                         f"{BREATHING_RADIAL_PARTICIPATION}) among the {count} modes nearest omega = "
+                         f"{omega_target:.6g}; raise study.modes or set study.target_frequency")
+    found = min(breathing_modes, key=lambda m: abs(m["omega"] - omega_target)) if breathing_modes else None
+    if found is None:
+        log(f"note: the breathing mode is not among these {count} modes (target {omega_target:.6g}); "
+            f"study.target_frequency = 0 looks for it")
+    omega_b = found["omega"] if found else None
+    results = {
+        "breathing_frequency": omega_b,
+        "breathing_frequency_hz": omega_b * hz if found else None,
+        "breathing_collapse_time": math.pi / (2 * omega_b) if found else None,
+        "breathing_collapse_time_s": math.pi / (2 * omega_b) * scene.time_scale if found else None,
+        "breathing_mode_index": found["index"] if found else None,
+        "prestressed": prestressed,
+        "target_omega": omega_target,
+        "modes": modes,
+        "mode_groups": group_modes(modes),
+    }
+    if not prestressed and found:
+        below = count_below(K, M, omega_b ** 2 * (1 - 1e-6))
+        rigid = 6 if not bcs else 0
+        results["modes_below_breathing"] = below - rigid
+        log(f"matrix inertia: {below - rigid} elastic modes below the breathing mode"
+            + (f" (and the {rigid} rigid modes)" if rigid else ""))
+    reference = {"linear": {"breathing_frequency": omega_exact, "breathing_collapse_time": math.pi / (2 * omega_exact)}}
+    error = {"linear": {key: abs(results[key] - ref) / ref if found else None for key, ref in reference["linear"].items()}}
+    if found:
+        log(f"breathing mode: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz), exact root of det M {omega_exact:.8g}, "
+            f"error {error['linear']['breathing_frequency']:.2e}; pi/(2 omega) = {results['breathing_collapse_time']:.6g}")
+    files = []
+    if scene.output.fields:
+        files += ModeWriter(disc, out.directory).write(pairs, modes)
+    if scene.output.plots and comm.rank == 0:
+        files += plots.spectrum_plot(out.directory, scene, modes, omega_exact)
+    return {
+        "converged": True,
+        "dofs": disc.dofs,
+        "mesh": disc.shell.report.as_dict(),
+        "results": results,
+        "reference": reference,
+        "error": error,
+        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict(), "eigensolve": eigensolve_seconds,
+                      "classification": classify_seconds},
+        "files": files,
+    }
