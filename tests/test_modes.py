@@ -70,3 +70,22 @@ def test_two_ranks_give_the_serial_breathing_frequency(tmp_path):
         assert result.returncode == 0, result.stderr
         found[ranks] = json.loads((out / "summary.json").read_text())["results"]["breathing_frequency"]
     assert found[2] == pytest.approx(found[1], rel=1e-8)
+
+
+@pytest.mark.slow
+def test_full_shell_n2_families_match_the_exact_frequencies(tmp_path):
+    """The free full shell: six rigid modes labelled rigid; n = 2 spheroidal and torsional families, five-fold.
+
+    Both n = 2 frequencies are within 0.5 % of the exact hollow-sphere roots
+    (Lamb's problem, workbench.references.sphere_modes); measured 2e-5 and 2e-6.
+    """
+    summary = run_in_process(tmp_path, [], REPO / "runs" / "modes_full.toml")
+    groups = summary["results"]["mode_groups"]
+    rigid = [g for g in groups if g["kind"] == "rigid"]
+    assert len(rigid) == 1 and rigid[0]["multiplicity"] == 6
+    assert all(abs(m["omega"]) < 1e-3 for m in summary["results"]["modes"] if m["kind"] == "rigid")
+    for kind in ("spheroidal", "torsional"):
+        (group,) = [g for g in groups if g["kind"] == kind and g["degree"] == 2]
+        assert group["multiplicity"] == 5
+        assert group["error"] < 5e-3
+    assert summary["results"]["breathing_frequency"] is None  # not among the lowest modes, and not invented

@@ -149,12 +149,13 @@ class ModeClassifier:
 
 
 def group_modes(modes: list[dict], tolerance: float = 2e-3) -> list[dict]:
-    """Group consecutive modes of one kind and degree whose frequencies agree to ``tolerance``."""
+    """Group consecutive modes of one kind and degree whose frequencies agree to ``tolerance`` (all rigid modes: one group)."""
     groups: list[dict] = []
     for mode in modes:
         last = groups[-1] if groups else None
-        if (last and last["kind"] == mode["kind"] and last["degree"] == mode["degree"]
-                and abs(mode["omega"] - last["omega"]) <= tolerance * abs(last["omega"])):
+        same_family = last is not None and last["kind"] == mode["kind"] and last["degree"] == mode["degree"]
+        if same_family and (mode["kind"] == "rigid"
+                            or abs(mode["omega"] - last["omega"]) <= tolerance * abs(last["omega"])):
             last["multiplicity"] += 1
             last["omega_spread"] = max(last["omega_spread"], abs(mode["omega"] - last["omega"]))
             continue

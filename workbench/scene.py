@@ -129,7 +129,7 @@ def le(ref: float | str) -> Bound:
 
 @dataclasses.dataclass(frozen=True)
 class Field:
-    """One key of the schema. kind is float, int, bool, str, or a tuple of allowed values."""
+    """One key of the schema. kind is float, int, bool, str, list (of numbers), or a tuple of allowed values."""
 
     key: str
     kind: type | tuple[Any, ...]
@@ -206,6 +206,8 @@ FIELDS: tuple[Field, ...] = (
     _field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
     _field("study.target_frequency", float, "Hz", 0.0, ge(0),
            doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
+    _field("study.extra_targets", list, "Hz", (), gt(0),
+           doc="modes: further shift-invert targets, `study.modes` eigenpairs near each; e.g. a torsional family far above the lowest modes"),
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
@@ -387,6 +389,10 @@ def _not_a_table(source: str, section: str, value: Any) -> SceneError:
 def _convert(field: Field, value: Any) -> Any:
     """value as the field's Python type, or raise _Reject."""
     expected = field.type
+    if expected is list:
+        if not isinstance(value, list):
+            raise _Reject(f"expected a list of numbers in {field.unit}, got {_describe(value)}")
+        return tuple(_convert(dataclasses.replace(field, kind=float), item) for item in value)
     if expected is float:
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             what = "a number" if field.unit == "1" else f"a number in {field.unit}"
@@ -435,8 +441,9 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
             else:
                 value = field.default
             for check in field.checks:
-                if reason := check.violation(value, values, field.unit):
-                    raise _Reject(reason)
+                for item in (value if isinstance(value, tuple) and field.type is list else (value,)):
+                    if reason := check.violation(item, values, field.unit):
+                        raise _Reject(reason)
         except _Reject as reject:
             origin = f" (from override {origins[field.key]!r})" if field.key in origins else ""
             raise _error(source, field.key, f"{reject}{origin}") from None
@@ -522,6 +529,8 @@ def _allowed(field: Field) -> str:
     if field.type is bool:
         return "`true`, `false`"
     rules = " and ".join(check.describe() for check in field.checks)
+    if field.type is list:
+        return f"a list of numbers, each {rules}" if rules else "a list of numbers"
     return rules or {float: "any finite number", int: "any integer", str: "any text"}[field.type]
 
 

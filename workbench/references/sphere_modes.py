@@ -62,7 +62,10 @@ mode (n = 0) and of the n = 1 "breathing-like" mode.  For n = 1 the lower
 branch is the rigid translation (excluded), so the first returned root is
 the upper branch.  Above them come the thickness (standing shear and
 compressional wave) modes, omega ~ m pi c/(Y_O - 1).  All returned lists
-are ascending.
+are ascending.  Measured by the mid-surface amplitude ratio
+|U|/(sqrt(L) |V|) (radial over rms tangential) for the thesis shell
+(nu = 0.48, Y_O = 1.02): lower branch 1.41, 2.13, 4.25 for n = 2, 3, 6
+(U and V in phase), upper branch 0.71, 0.47, 0.23 (in antiphase).
 """
 
 from __future__ import annotations
@@ -125,7 +128,7 @@ def _spheroidal_state(n: int, omega, r, beta: float) -> np.ndarray:
         cols = list(rows_p)
         for z, z1 in ((jk, jk1), (yk, yk1)):
             U = L * z / r
-            V = ((n + 1.01) * z - xk * z1) / r
+            V = ((n + 1) * z - xk * z1) / r
             S = 2.0 * L * ((n - 1) * z - xk * z1) / r**2
             T = ((2.0 * (n * n - 1) - xk**2) * z + 2.0 * xk * z1) / r**2
             cols.append((U, V, S, T))

@@ -30,7 +30,7 @@ from workbench.eigen import EigenError, count_below, solve_eigenproblem
 from workbench.fields import ModeWriter
 from workbench.modeshapes import ModeClassifier, group_modes
 from workbench.outputs import RunOutput
-from workbench.references import breathing
+from workbench.references import breathing, sphere_modes
 from workbench.scene import Scene
 from workbench.studies import inflation
 
@@ -47,6 +47,24 @@ def target_omega(scene: Scene) -> float:
     if scene.study.target_frequency:
         return 2 * math.pi * scene.study.target_frequency * scene.time_scale
     return breathing.membrane_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+
+
+def exact_frequency(kind: str, degree: int, omega: float, scene: Scene) -> float | None:
+    """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch)."""
+    ratio, nu = scene.outer_ratio, scene.material.poisson_ratio
+    if kind == "spheroidal":
+        roots = sphere_modes.spheroidal_frequencies(degree, ratio, nu, count=2)
+    elif kind == "torsional" and degree >= 2:
+        roots = sphere_modes.torsional_frequencies(degree, ratio, nu, count=1)
+    else:
+        return None
+    return min(roots, key=lambda root: abs(root - omega))
+
+
+def _with_exact(group: dict, scene: Scene) -> dict:
+    exact = exact_frequency(group["kind"], group["degree"], group["omega"], scene)
+    error = abs(group["omega"] - exact) / exact if exact else None
+    return {**group, "exact_omega": exact, "error": error}
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
@@ -70,10 +88,18 @@ def run(scene: Scene, out: RunOutput) -> dict:
     omega_target = target_omega(scene)
     count = scene.study.modes
     log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
-        f"({omega_target / (2 * math.pi * scene.time_scale) / 1e6:.4g} MHz), shift-invert, "
+        f"({omega_target / (2 * math.pi * scene.time_scale) / 1e6:.4g} MHz)"
+        + (f" and near {len(scene.study.extra_targets)} more target(s)" if scene.study.extra_targets else "")
+        + ", shift-invert, "
         f"{'prestressed' if prestressed else 'reference'} state, {len(bcs)} constraint sets")
     start = time.perf_counter()
-    pairs = solve_eigenproblem(K, M, omega_target ** 2, count, symmetric=not prestressed)
+    targets = [omega_target] + [2 * math.pi * f * scene.time_scale for f in scene.study.extra_targets]
+    pairs = []
+    for omega in targets:
+        for pair in solve_eigenproblem(K, M, omega ** 2, count, symmetric=not prestressed):
+            if all(abs(pair.omega_squared - p.omega_squared) > 1e-9 * max(abs(p.omega_squared), 1e-12) for p in pairs):
+                pairs.append(pair)
+    pairs.sort(key=lambda pair: pair.omega_squared)
     eigensolve_seconds = time.perf_counter() - start
     omega_exact = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
     classifier = ModeClassifier(disc, rigid_omega=1e-3 * omega_exact)
@@ -110,7 +136,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "prestressed": prestressed,
         "target_omega": omega_target,
         "modes": modes,
-        "mode_groups": group_modes(modes),
+        "mode_groups": [_with_exact(group, scene) for group in group_modes(modes)],
     }
     if not prestressed and found:
         below = count_below(K, M, omega_b ** 2 * (1 - 1e-6))
