@@ -17,6 +17,12 @@ from slepc4py import SLEPc
 from workbench.failures import StudyFailure
 
 
+def _transpose(K: PETSc.Mat) -> PETSc.Mat:
+    T = K.duplicate(copy=True)
+    T.transpose()
+    return T
+
+
 class EigenError(StudyFailure):
     """SLEPc did not converge the requested eigenpairs."""
 
@@ -69,13 +75,19 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     return sorted(pairs[:count], key=lambda pair: pair.omega_squared)
 
 
-def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float) -> int:
+def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = False) -> int:
     """Number of eigenvalues omega^2 < sigma, from the inertia of K - sigma M (Sylvester's law).
 
-    Uses a MUMPS LDL^T factorisation, so K must be symmetric. Dirichlet rows
-    (1 in K, 0 in M) are positive and not counted.
+    Uses a MUMPS LDL^T factorisation of a symmetric matrix: with
+    ``symmetrize`` the symmetric part (K + K^T)/2 is used (the load stiffness
+    of a uniform follower pressure on a closed surface is symmetric, so only
+    discretisation-level asymmetry is dropped). Dirichlet rows (1 in K, 0 in
+    M) are positive and not counted.
     """
     A = K.duplicate(copy=True)
+    if symmetrize:
+        A.axpy(1.0, _transpose(K))
+        A.scale(0.5)
     A.axpy(-sigma, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     ksp = PETSc.KSP().create(K.getComm())

@@ -141,3 +141,20 @@ def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return [_save(fig, directory / "spectrum.png")]
+
+
+def buckling_plot(directory: Path, scene, levels: list[dict], p_cr: float, p_zoelly: float) -> list[str]:
+    """Lowest omega^2 of the tangent stiffness against the outer pressure, with Zoelly's value."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot([lv["pressure_ratio"] for lv in levels], [lv["lowest_omega_squared"] for lv in levels], "o-",
+            label="3D: lowest omega^2 about the loaded state")
+    ax.axhline(0, color="grey", lw=0.8)
+    ax.axvline(p_zoelly, color="tab:red", ls="--", label=f"Zoelly p_cr/mu = {p_zoelly:.4g}")
+    ax.axvline(p_cr, color="k", ls=":", label=f"3D p_cr/mu = {p_cr:.4g}")
+    ax.set_xlabel("outer pressure p / mu")
+    ax.set_ylabel("lowest omega^2 (t in units of sqrt(rho R_I^2/mu))")
+    ax.set_title(f"buckling under external pressure: nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g}",
+                 fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return [_save(fig, directory / "buckling.png")]

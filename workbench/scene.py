@@ -161,7 +161,7 @@ def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
 
 # ---------------------------------------------------------------- the schema
 
-STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes")
+STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling")
 
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
@@ -189,6 +189,8 @@ FIELDS: tuple[Field, ...] = (
     _field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν"),
     _field("material.density", float, "kg/m^3", REQUIRED, gt(0), doc="mass density ρ of the shell"),
     _field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates"),
+    _field("load.outer_pressure", float, "Pa", 0.0,
+           doc="pressure on the outer surface, positive pushing inward; a follower load, only built when nonzero (buckling, modes)"),
     _field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
     _field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     _field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),

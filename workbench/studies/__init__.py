@@ -11,7 +11,7 @@ import importlib
 from types import ModuleType
 
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
-           "modes": "workbench.studies.modes"}
+           "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling"}
 
 
 def study_module(name: str) -> ModuleType:

@@ -30,7 +30,8 @@ METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displace
 
 
 def validate(scene: Scene) -> None:
-    """The inflated initial state must exist: the load must be below the limit pressure."""
+    """The inflated initial state must exist: inner pressure only, below the limit pressure."""
+    inflation.require_inner_pressure_only(scene)
     inflation.check_below_limit(scene)
 
 

@@ -56,7 +56,8 @@ class InflationProblem:
     scene: Scene
     disc: Discretisation
     material: NeoHookean
-    pressure: object  # dolfinx Constant: p/mu currently applied
+    pressure: object  # dolfinx Constant: inner p/mu currently applied
+    outer_pressure: object | None  # dolfinx Constant: outer p/mu, or None when the scene declares none
     solver: NewtonSolver
     timings: Timings
     mesh_seconds: float
@@ -65,13 +66,16 @@ class InflationProblem:
     def ramp(self, log: Log, on_step: Callable[[Step], None] = lambda step: None) -> list[Step]:
         """Step the pressure to the scene's value (raises LoadSteppingError if it cannot)."""
         target = self.scene.pressure_ratio
+        outer_target = self.scene.load.outer_pressure / self.scene.material.shear_modulus
 
         def set_load(factor: float) -> None:
             self.pressure.value = factor * target
+            if self.outer_pressure is not None:
+                self.outer_pressure.value = factor * outer_target
 
         def report(step: Step) -> None:
             rep = step.report
-            log(f"  p/mu = {step.load_factor * target:.6g}: {rep.iterations} Newton iterations, "
+            log(f"  load factor {step.load_factor:.4g}: {rep.iterations} Newton iterations, "
                 f"|R| = {rep.residual_norm:.2e}, min det F = {rep.min_det_F:.4f}, {rep.seconds:.2f} s")
             on_step(step)
 
@@ -81,10 +85,16 @@ class InflationProblem:
             steps=self.scene.study.load_steps,
             max_cutbacks=self.scene.study.max_cutbacks,
             on_step=report,
-            describe=lambda lam: f"p/mu = {lam * target:.6g}",
+            describe=lambda lam: f"load factor {lam:.6g} (inner p/mu = {lam * target:.6g}, outer {lam * outer_target:.6g})",
             hint="near the limit pressure of the shell pressure control has no solution",
         )
         return self.steps
+
+    @property
+    def terms(self) -> tuple:
+        """The declared terms of the static residual: energy, inner pressure, outer pressure if any."""
+        terms = (self.material, FollowerPressure("inner", self.pressure))
+        return terms + ((FollowerPressure("outer", self.outer_pressure),) if self.outer_pressure is not None else ())
 
 
 def setup(scene: Scene, comm, log: Log) -> InflationProblem:
@@ -99,17 +109,26 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
     material = NeoHookean(scene.material.beta)
     pressure = compat.constant(shell.mesh, 0.0)
+    outer = compat.constant(shell.mesh, 0.0) if scene.load.outer_pressure else None
     timings = Timings()
-    terms = (material, FollowerPressure("inner", pressure))
-    solver = NewtonSolver(residual(terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings)
+    problem = InflationProblem(scene, disc, material, pressure, outer, None, timings, mesh_seconds)
+    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings)
     log(f"P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
-    return InflationProblem(scene, disc, material, pressure, solver, timings, mesh_seconds)
+    return problem
 
 
 def validate(scene: Scene) -> None:
-    """Cheap physical checks before any output: the load must be below the limit pressure."""
+    """Cheap physical checks before any output: inner pressure only, below the limit pressure."""
+    require_inner_pressure_only(scene)
     check_below_limit(scene)
+
+
+def require_inner_pressure_only(scene: Scene) -> None:
+    """The inflation and collapse references (2.117, 2.98-2.100, det M) know an inner pressure only."""
+    if scene.load.outer_pressure:
+        raise ValueError(f"load.outer_pressure: the {scene.study.type} study compares with references for an inner "
+                         f"pressure only; an outer pressure is for study.type = \"buckling\" or \"modes\"")
 
 
 def check_below_limit(scene: Scene) -> tuple[float, float]:

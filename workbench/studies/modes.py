@@ -24,7 +24,6 @@ import ufl
 
 from forms import residual
 from forms.inertia import Inertia
-from forms.loads import FollowerPressure
 from workbench import compat, plots
 from workbench.eigen import EigenError, count_below, solve_eigenproblem
 from workbench.fields import ModeWriter
@@ -71,13 +70,13 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """The modes study; returns its part of summary.json."""
     comm, log = out.comm, out.log
     problem = inflation.setup(scene, comm, log)
-    prestressed = scene.load.inner_pressure != 0.0
+    prestressed = bool(scene.load.inner_pressure or scene.load.outer_pressure)
     if prestressed:
-        log(f"prestress: inflating to p/mu = {scene.pressure_ratio:.6g}")
+        log(f"prestress: loading to inner p/mu = {scene.pressure_ratio:.6g}, "
+            f"outer p/mu = {scene.load.outer_pressure / scene.material.shear_modulus:.6g}")
         problem.ramp(log)
-        problem.pressure.value = scene.pressure_ratio
     disc = problem.disc
-    terms = (problem.material, FollowerPressure("inner", problem.pressure)) if prestressed else (problem.material,)
+    terms = problem.terms if prestressed else (problem.material,)
     du = ufl.TrialFunction(disc.V)
     stiffness = ufl.derivative(residual(terms, disc.ctx), disc.u, du)
     acceleration = compat.function(disc.V, "acceleration")
@@ -138,6 +137,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "modes": modes,
         "mode_groups": [_with_exact(group, scene) for group in group_modes(modes)],
     }
+    if prestressed:
+        unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True)
+        results["stable"] = unstable == 0
+        results["unstable_modes"] = unstable
+        log(f"stability of the loaded state: {'stable' if unstable == 0 else 'UNSTABLE'} "
+            f"({unstable} negative eigenvalues of the tangent stiffness, by matrix inertia)")
     if not prestressed and found:
         below = count_below(K, M, omega_b ** 2 * (1 - 1e-6))
         rigid = 6 if not bcs else 0
@@ -145,10 +150,19 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"matrix inertia: {below - rigid} elastic modes below the breathing mode"
             + (f" (and the {rigid} rigid modes)" if rigid else ""))
     reference = {"linear": {"breathing_frequency": omega_exact, "breathing_collapse_time": math.pi / (2 * omega_exact)}}
-    error = {"linear": {key: abs(results[key] - ref) / ref if found else None for key, ref in reference["linear"].items()}}
-    if found:
+    if prestressed:
+        # det M is the stress-free shell's: about a loaded state the difference is physics, not error.
+        error = {}
+        results["shift_from_stress_free"] = omega_b / omega_exact - 1 if found else None
+    else:
+        error = {"linear": {key: abs(results[key] - ref) / ref if found else None
+                            for key, ref in reference["linear"].items()}}
+    if found and not prestressed:
         log(f"breathing mode: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz), exact root of det M {omega_exact:.8g}, "
             f"error {error['linear']['breathing_frequency']:.2e}; pi/(2 omega) = {results['breathing_collapse_time']:.6g}")
+    elif found:
+        log(f"breathing mode about the loaded state: omega = {omega_b:.8g}, {results['shift_from_stress_free']:+.2%} "
+            f"from the stress-free root of det M ({omega_exact:.8g})")
     files = []
     if scene.output.fields:
         files += ModeWriter(disc, out.directory).write(pairs, modes)
