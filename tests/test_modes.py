@@ -89,3 +89,27 @@ def test_full_shell_n2_families_match_the_exact_frequencies(tmp_path):
         assert group["multiplicity"] == 5
         assert group["error"] < 5e-3
     assert summary["results"]["breathing_frequency"] is None  # not among the lowest modes, and not invented
+
+
+@pytest.mark.slow
+def test_buckling_pressure_is_zoellys_within_thin_shell_accuracy(tmp_path):
+    """Under external pressure the lowest eigenvalue crosses zero near Zoelly's p_cr = 2E(H/R)^2/sqrt(3(1-nu^2)).
+
+    Measured on this shell (H/R = 0.02): 1.126, 1.041 and 1.035 times Zoelly at
+    h = 0.08, 0.05 and 0.035 R_I, extrapolated 1.031: thin-shell theory
+    neglects O(H/R) effects (through-thickness strain, prebuckling rotation),
+    so a few percent above it is right and 10 % means an under-resolved mode.
+    """
+    summary = run_in_process(tmp_path, [], REPO / "runs" / "buckling.toml")
+    ratio = summary["results"]["buckling_pressure_ratio"] / summary["reference"]["zoelly"]["buckling_pressure_ratio"]
+    assert 1.0 < ratio < 1.06
+    assert 9 <= summary["results"]["buckling_mode_degree"] <= 15  # thin-shell theory: n ~ 12.4 for H/R = 0.02
+
+
+def test_loaded_states_are_labelled_stable_or_unstable(tmp_path):
+    """Inflated: stable; externally pressed past the buckling load: unstable (negative eigenvalues by inertia)."""
+    inflated = run_in_process(tmp_path / "in", ["load.inner_pressure=2e5"], MODES)["results"]
+    assert inflated["stable"] is True
+    assert -0.25 < inflated["shift_from_stress_free"] < -0.1  # softened toward the limit point (measured -17 %)
+    pressed = run_in_process(tmp_path / "out", ["load.outer_pressure=4e4", "study.target_frequency=1e6"], MODES)["results"]
+    assert pressed["stable"] is False and pressed["unstable_modes"] > 0
