@@ -124,20 +124,24 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
     return names
 
 
-def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float) -> list[str]:
-    """omega against degree n, by kind, with the exact breathing root marked."""
+def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float, exact_groups: list[dict]) -> list[str]:
+    """omega against degree n, by kind (marker size: radial participation), exact values and breathing root marked."""
     fig, ax = plt.subplots(figsize=(8, 5))
     styles = {"spheroidal": ("o", "tab:blue"), "torsional": ("s", "tab:orange"), "rigid": ("x", "grey")}
     for kind, (marker, color) in styles.items():
         chosen = [m for m in modes if m["kind"] == kind]
         if chosen:
             ax.scatter([m["degree"] for m in chosen], [m["omega"] for m in chosen], marker=marker, color=color,
-                       label=kind, s=[20 + 60 * m["radial_participation"] for m in chosen])
+                       label=f"3D {kind}", s=[20 + 60 * m["radial_participation"] for m in chosen])
+    exact = [g for g in exact_groups if g.get("exact_omega")]
+    if exact:
+        ax.scatter([g["degree"] for g in exact], [g["exact_omega"] for g in exact], marker="_", s=400, color="k",
+                   label="exact hollow sphere (Lamb)")
     ax.axhline(omega_exact, color="k", ls="--", lw=1, label=f"exact breathing root of det M, omega = {omega_exact:.5g}")
     ax.set_xlabel("spherical-harmonic degree n")
-    ax.set_ylabel("omega (t in units of sqrt(rho R_I^2 / mu)); marker size: radial participation")
-    ax.set_title(f"modes near omega = {np.median([m['omega'] for m in modes]):.4g}: nu = {scene.material.poisson_ratio}, "
-                 f"R_O/R_I = {scene.outer_ratio:.4g}, {scene.geometry.sector}", fontsize=9)
+    ax.set_ylabel("omega  (time unit sqrt(rho R_I^2 / mu))")
+    ax.set_title(f"modes of nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g} ({scene.geometry.sector}); "
+                 f"marker size: radial participation", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return [_save(fig, directory / "spectrum.png")]

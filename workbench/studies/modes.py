@@ -167,7 +167,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if scene.output.fields:
         files += ModeWriter(disc, out.directory).write(pairs, modes)
     if scene.output.plots and comm.rank == 0:
-        files += plots.spectrum_plot(out.directory, scene, modes, omega_exact)
+        files += plots.spectrum_plot(out.directory, scene, modes, omega_exact, results["mode_groups"])
     return {
         "converged": True,
         "dofs": disc.dofs,
