@@ -44,3 +44,18 @@ def command(args: list[str], ranks: int = 1, timeout: float = 600) -> subprocess
 @pytest.fixture
 def headline():
     return HEADLINE
+
+
+def summaries_serial_and_two_ranks(tmp_path: Path, scene_file: Path, sets: list[str]) -> dict[int, dict]:
+    """Run a scene serially and under mpirun -n 2 (quiet, no plots); the two summaries by rank count."""
+    summaries = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"n{ranks}"
+        args = ["run", str(scene_file), "--out", str(out), "--set", "output.plots=false"]
+        for item in sets:
+            args += ["--set", item]
+        result = command(args, ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.count("done in") == 1  # progress from rank 0 only
+        summaries[ranks] = json.loads((out / "summary.json").read_text())
+    return summaries

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from conftest import REPO, command, run_in_process
+from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: Long enough for the first return to the stress-free radius (about 0.26 periods), not the period.
@@ -72,12 +70,6 @@ def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_collapse_time(tmp_path):
     """mpirun -n 2 gives the serial collapse time to 1e-6."""
-    times = {}
-    for ranks in (1, 2):
-        out = tmp_path / f"n{ranks}"
-        result = command(["run", str(COLLAPSE), "--out", str(out), "--quiet", "--set", "output.plots=false",
-                          "--set", "output.fields=false", "--set", "study.end_periods=0.3",
-                          "--set", "geometry.mesh_size=1.2e-7"], ranks=ranks)
-        assert result.returncode == 0, result.stderr
-        times[ranks] = json.loads((out / "summary.json").read_text())["results"]["collapse_time"]
-    assert times[2] == pytest.approx(times[1], rel=1e-6)
+    summaries = summaries_serial_and_two_ranks(tmp_path, COLLAPSE, [
+        "output.fields=false", "study.end_periods=0.3", "geometry.mesh_size=1.2e-7"])
+    assert summaries[2]["results"]["collapse_time"] == pytest.approx(summaries[1]["results"]["collapse_time"], rel=1e-6)

@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 import ufl
 from mpi4py import MPI
 
-from conftest import command, run_in_process
+from conftest import HEADLINE, command, run_in_process, summaries_serial_and_two_ranks
 from workbench import compat
 from workbench.outputs import Log
 from workbench.references import radial
 from workbench.scene import load_scene
 from workbench.studies import inflation
-
-from conftest import HEADLINE
 
 
 def test_headline_case_matches_nonlinear_1d(tmp_path):
@@ -142,13 +138,7 @@ def test_above_limit_pressure_is_refused_before_meshing():
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_answer(tmp_path):
     """mpirun -n 2 gives the serial summary values to 1e-6, and only rank 0 prints progress."""
-    summaries = {}
-    for ranks in (1, 2):
-        out = tmp_path / f"n{ranks}"
-        result = command(["run", str(HEADLINE), "--out", str(out), "--set", "output.plots=false"], ranks=ranks)
-        assert result.returncode == 0, result.stderr
-        assert result.stdout.count("done in") == 1
-        summaries[ranks] = json.loads((out / "summary.json").read_text())
+    summaries = summaries_serial_and_two_ranks(tmp_path, HEADLINE, [])
     assert summaries[2]["ranks"] == 2
     assert summaries[2]["dofs"] == summaries[1]["dofs"]
     for key, value in summaries[1]["results"].items():

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
-from conftest import REPO, command, run_in_process
+from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
 from workbench.modeshapes import HarmonicBasis, mirror_octant, real_harmonic
 
 MODES = REPO / "runs" / "modes.toml"
@@ -62,14 +60,9 @@ def test_mirroring_keeps_symmetric_fields_symmetric():
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_breathing_frequency(tmp_path):
     """mpirun -n 2 finds the same breathing frequency as serial (1e-8)."""
-    found = {}
-    for ranks in (1, 2):
-        out = tmp_path / f"n{ranks}"
-        result = command(["run", str(MODES), "--out", str(out), "--quiet", "--set", "output.plots=false",
-                          "--set", "output.fields=false"], ranks=ranks)
-        assert result.returncode == 0, result.stderr
-        found[ranks] = json.loads((out / "summary.json").read_text())["results"]["breathing_frequency"]
-    assert found[2] == pytest.approx(found[1], rel=1e-8)
+    summaries = summaries_serial_and_two_ranks(tmp_path, MODES, ["output.fields=false"])
+    frequency = {ranks: summary["results"]["breathing_frequency"] for ranks, summary in summaries.items()}
+    assert frequency[2] == pytest.approx(frequency[1], rel=1e-8)
 
 
 @pytest.mark.slow

@@ -17,6 +17,15 @@ from slepc4py import SLEPc
 from workbench.failures import StudyFailure
 
 
+def _direct(ksp: PETSc.KSP, factorisation: str) -> PETSc.PC:
+    """A MUMPS direct solve (``lu`` or ``cholesky``) on ``ksp``; returns its PC."""
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType(factorisation)
+    pc.setFactorSolverType("mumps")
+    return pc
+
+
 def _transpose(K: PETSc.Mat) -> PETSc.Mat:
     T = K.duplicate(copy=True)
     T.transpose()
@@ -55,11 +64,7 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     st = eps.getST()
     st.setType(SLEPc.ST.Type.SINVERT)
     st.setShift(target)
-    ksp = st.getKSP()
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("lu")
-    pc.setFactorSolverType("mumps")
+    _direct(st.getKSP(), "lu")
     eps.solve()
     converged = eps.getConverged()
     if converged < count:
@@ -92,10 +97,7 @@ def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = Fal
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     ksp = PETSc.KSP().create(K.getComm())
     ksp.setOperators(A)
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("cholesky")
-    pc.setFactorSolverType("mumps")
+    pc = _direct(ksp, "cholesky")
     pc.setFactorSetUpSolverType()
     factor = pc.getFactorMatrix()
     factor.setMumpsIcntl(13, 1)  # inertia must not be computed on a ScaLAPACK root

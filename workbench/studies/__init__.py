@@ -16,3 +16,17 @@ STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.st
 
 def study_module(name: str) -> ModuleType:
     return importlib.import_module(STUDIES[name])
+
+
+def study_summary(problem, results: dict, reference: dict, error: dict, files: list[str], **seconds: float) -> dict:
+    """The part of summary.json every converged study writes; ``seconds`` adds study-specific timings."""
+    return {
+        "converged": True,
+        "dofs": problem.disc.dofs,
+        "mesh": problem.disc.shell.report.as_dict(),
+        "results": results,
+        "reference": reference,
+        "error": error,
+        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict(), **seconds},
+        "files": files,
+    }

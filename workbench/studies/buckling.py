@@ -24,7 +24,7 @@ from workbench.modeshapes import ModeClassifier
 from workbench.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.scene import Scene
-from workbench.studies import inflation
+from workbench.studies import inflation, study_summary
 
 #: Eigenpairs computed at each load level; enough to follow the lowest through mode crossings.
 LOWEST = 6
@@ -112,13 +112,4 @@ def run(scene: Scene, out: RunOutput) -> dict:
     files = []
     if scene.output.plots and comm.rank == 0:
         files += plots.buckling_plot(out.directory, scene, levels, p_cr, p_zoelly)
-    return {
-        "converged": True,
-        "dofs": disc.dofs,
-        "mesh": disc.shell.report.as_dict(),
-        "results": results,
-        "reference": reference,
-        "error": error,
-        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict(), "eigensolve": eigen_seconds[0]},
-        "files": files,
-    }
+    return study_summary(problem, results, reference, error, files, eigensolve=eigen_seconds[0])

@@ -23,7 +23,7 @@ from workbench.quantities import Measures
 from workbench.references import breathing, radial_dynamics
 from workbench.signals import oscillation_metrics
 from workbench.scene import Scene
-from workbench.studies import inflation
+from workbench.studies import inflation, study_summary
 from workbench import compat
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
@@ -153,16 +153,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
     if scene.output.plots and comm.rank == 0:
         files += plots.collapse_plots(out.directory, scene, history, motion, linear, inflation.references(scene)[0])
-    return {
-        "converged": True,
-        "dofs": disc.dofs,
-        "mesh": disc.shell.report.as_dict(),
-        "results": results,
-        "reference": reference,
-        "error": error,
-        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict()},
-        "files": files,
-    }
+    return study_summary(problem, results, reference, error, files)
 
 
 def _relative(value: float | None, reference: float | None) -> float | None:

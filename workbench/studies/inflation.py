@@ -25,6 +25,7 @@ from workbench.outputs import Log, RunOutput
 from workbench.quantities import Measures
 from workbench.references import radial
 from workbench.scene import Scene
+from workbench.studies import study_summary
 
 RESULT_KEYS = ("inner_radial_displacement", "outer_radial_displacement")
 
@@ -208,13 +209,4 @@ def run(scene: Scene, out: RunOutput) -> dict:
         profile = plots.gather_profile(writer, comm)
         if comm.rank == 0:
             files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
-    return {
-        "converged": True,
-        "dofs": problem.disc.dofs,
-        "mesh": problem.disc.shell.report.as_dict(),
-        "results": results,
-        "reference": refs,
-        "error": errors,
-        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict()},
-        "files": files,
-    }
+    return study_summary(problem, results, refs, errors, files)

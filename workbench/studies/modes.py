@@ -31,7 +31,7 @@ from workbench.modeshapes import ModeClassifier, group_modes
 from workbench.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.scene import Scene
-from workbench.studies import inflation
+from workbench.studies import inflation, study_summary
 
 BREATHING_RADIAL_PARTICIPATION = 0.9
 
@@ -168,14 +168,5 @@ def run(scene: Scene, out: RunOutput) -> dict:
         files += ModeWriter(disc, out.directory).write(pairs, modes)
     if scene.output.plots and comm.rank == 0:
         files += plots.spectrum_plot(out.directory, scene, modes, omega_exact, results["mode_groups"])
-    return {
-        "converged": True,
-        "dofs": disc.dofs,
-        "mesh": disc.shell.report.as_dict(),
-        "results": results,
-        "reference": reference,
-        "error": error,
-        "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict(), "eigensolve": eigensolve_seconds,
-                      "classification": classify_seconds},
-        "files": files,
-    }
+    return study_summary(problem, results, reference, error, files, eigensolve=eigensolve_seconds,
+                         classification=classify_seconds)
