@@ -554,7 +554,7 @@ def defaults_paragraph(records: list[dict]) -> str:
         if fastest["linear_solver"] == "mumps":
             s += ", which supports keeping MUMPS as the default."
         else:
-            s += f", so this run does not support MUMPS as the default on speed alone (MUMPS is the default in the scene)."
+            s += ", so this run does not support MUMPS as the default on speed alone (MUMPS is the default in the scene)."
         errs = [r["relative_error"] for r in ran]
         s += f" All converged solvers give the same answer to {max(errs) - min(errs):.1e} in relative error."
         parts.append(s)

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import ufl
 
 from forms.context import FormContext
-from forms.parameters import beta_from_poisson  # noqa: F401  (re-exported)
 
 
 @dataclass(frozen=True)

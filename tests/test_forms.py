@@ -2,18 +2,17 @@
 
 import numpy as np
 import pytest
-import ufl
 from mpi4py import MPI
 
 import dolfinx.fem
 import dolfinx.mesh
 
-from forms.material import NeoHookean, beta_from_poisson
+from forms.material import NeoHookean
+from forms.parameters import beta_from_poisson
 
 
 def evaluate(expr) -> np.ndarray:
     """Value of a constant UFL expression (evaluated at one point of a one-cell mesh)."""
-    mesh = dolfinx.mesh.create_unit_cube(MPI.COMM_SELF, 1, 1, 1)
     compiled = dolfinx.fem.Expression(expr, np.array([[0.25, 0.25, 0.25]]))
     return compiled.eval(np.array([0], dtype=np.int32)).reshape(expr.ufl_shape)
 

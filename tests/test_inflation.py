@@ -45,7 +45,7 @@ def test_shell_mass_is_conserved(tmp_path):
     So the mass (mean current density x current volume) stays rho_0 V_0 at every
     load step; a wrong cofactor in the pressure or volume forms breaks this.
     """
-    summary = run_in_process(tmp_path, [])
+    run_in_process(tmp_path, [])
     rows = (tmp_path / "out" / "history.csv").read_text().splitlines()
     header = rows[0].split(",")
     values = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])

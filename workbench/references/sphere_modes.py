@@ -310,7 +310,7 @@ def spheroidal_frequencies(n: int, outer_ratio: float, nu: float, count: int = 1
     (breathing-like/extensional) branches of thin_shell_spheroidal, then
     the thickness modes.
     """
-    beta = _check(n, outer_ratio, nu, 0)
+    _check(n, outer_ratio, nu, 0)
     count = _count(count)
     lower, upper = thin_shell_spheroidal(n, outer_ratio, nu)
     est = upper if n <= 1 else lower

@@ -124,7 +124,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before the inner face returned to its stress-free "
                             f"radius; raise study.end_periods (now {scene.study.end_periods})")
     if metrics["period"] is None:
-        log(f"note: the run ended before a full period (needs about 1.3 periods); results.period is null")
+        log("note: the run ended before a full period (needs about 1.3 periods); results.period is null")
     spread = history.column("inner_spread")
     amplitude = abs(history.rows[0]["inner_radial_displacement"])
     if spread.max() > 0.01 * amplitude:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 import ufl
 
 from forms import residual
