@@ -73,3 +73,19 @@ def test_two_ranks_give_the_serial_collapse_time(tmp_path):
     summaries = summaries_serial_and_two_ranks(tmp_path, COLLAPSE, [
         "output.fields=false", "study.end_periods=0.3", "geometry.mesh_size=1.2e-7"])
     assert summaries[2]["results"]["collapse_time"] == pytest.approx(summaries[1]["results"]["collapse_time"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_adaptive_step_reaches_the_same_collapse_time(tmp_path):
+    """study.time_adapt = "basic" (PETSc TSAdapt) runs and meets the same 0.5 % bound as the fixed step.
+
+    Thick shell at small load (measured: 158 adaptive steps, error 1.7e-3,
+    against 30 fixed steps, 1.4e-3): the adaptive step follows the thickness
+    modes, which is why a fixed step is the default.
+    """
+    summary = run_in_process(tmp_path, [
+        "study.time_adapt=basic", "study.time_tolerance=1e-2", "geometry.outer_radius=1.1e-6",
+        "material.poisson_ratio=0.3", "load.inner_pressure=2e3", "geometry.mesh_size=1.5e-7", "study.load_steps=1",
+        *SHORT], COLLAPSE)
+    assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3
+    assert summary["results"]["steps"] != round(0.3 * 100)  # the step size was adapted

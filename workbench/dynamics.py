@@ -45,8 +45,14 @@ class DynamicsSettings:
     end_time: float  # nondimensional
     rho_inf: float = 0.9  # spectral radius at infinite frequency of generalised-alpha
     adaptive: bool = False
+    tolerance: float = 1e-4  # adaptive only: TSAdapt's local error tolerance, relative to the initial displacement
     refactor_every: int = 0  # 0: refactorise at every Jacobian; N: reuse one LU for N Jacobians
     newton: NewtonSettings = field(default_factory=NewtonSettings)
+
+    @property
+    def lags_jacobian(self) -> bool:
+        """Reuse is for fixed steps: the Jacobian's a_shift M changes with the step, so an adaptive run refactorises."""
+        return self.refactor_every > 1 and not self.adaptive
 
 
 @dataclass(frozen=True)
@@ -96,7 +102,7 @@ class Elastodynamics:
         options.setValue(f"{prefix}ts_alpha_radius", s.rho_inf)
         options.setValue(f"{prefix}ts_adapt_type", "basic" if s.adaptive else "none")
         options.setValue(f"{prefix}snes_linesearch_type", s.newton.line_search)
-        if s.refactor_every > 1:
+        if s.lags_jacobian:
             options.setValue(f"{prefix}snes_lag_jacobian", s.refactor_every)
             options.setValue(f"{prefix}snes_lag_jacobian_persists", True)
         ts.setType("alpha2")
@@ -142,6 +148,9 @@ class Elastodynamics:
         V.set(0.0)
         self.velocity.vector.set(0.0)
         self.ts.setSolution2(U, V)
+        if s.adaptive:
+            scale = max(U.norm(PETSc.NormType.NORM_INFINITY), 1e-300)
+            self.ts.setTolerances(rtol=s.tolerance, atol=s.tolerance * scale)
         step = 0
         t = 0.0
         while t < s.end_time * (1 - 1e-12):

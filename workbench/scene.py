@@ -201,6 +201,8 @@ FIELDS: tuple[Field, ...] = (
            doc="collapse: time step = linear breathing period / this (used when `study.time_step` is 0)"),
     _field("study.time_step", float, "s", 0.0, ge(0), doc="collapse: fixed (or initial, if adaptive) time step in seconds; `0` means `study.steps_per_period`"),
     _field("study.time_adapt", ("none", "basic"), "", "none", doc="collapse: `none` for a fixed step, `basic` for PETSc's error-based TSAdapt"),
+    _field("study.time_tolerance", float, "1", 1e-4, gt(0), lt(1),
+           doc="collapse, adaptive only: local error tolerance of TSAdapt, relative to the initial displacement"),
     _field("study.rho_inf", float, "1", 0.9, ge(0), le(1),
            doc="collapse: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
     _field("study.refactor_every", int, "1", 10, ge(0), le(1000),

@@ -67,6 +67,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         end_time=end,
         rho_inf=scene.study.rho_inf,
         adaptive=scene.study.time_adapt == "basic",
+        tolerance=scene.study.time_tolerance,
         refactor_every=scene.study.refactor_every,
         newton=inflation.newton_settings(scene),
     )
@@ -97,13 +98,15 @@ def run(scene: Scene, out: RunOutput) -> dict:
             writer.append(t)
 
     record(0, 0.0, 0)
-    log(f"released: integrating {end / dt:.0f} steps of generalised-alpha (rho_inf = {settings.rho_inf}, "
-        f"{'adaptive' if settings.adaptive else 'fixed'} step, LU reused for {max(settings.refactor_every, 1)} Jacobians)")
-    progress_every = max(1, int(end / dt) // 10)
+    reuse = f"LU reused for {settings.refactor_every} Newton iterations" if settings.lags_jacobian else "LU every iteration"
+    log(f"released: integrating to t = {end:.4g} by generalised-alpha (rho_inf = {settings.rho_inf}, "
+        f"{'adaptive step from' if settings.adaptive else 'fixed step'} {dt:.4g}, {reuse})")
+    next_report = [0.1 * end]
 
     def on_step(state: StepState) -> None:
         record(state.step, state.time, state.newton_iterations)
-        if state.step % progress_every == 0:
+        if state.time >= next_report[0] * (1 - 1e-9):
+            next_report[0] += 0.1 * end
             row = history.rows[-1]
             log(f"  t = {state.time:.4g} ({100 * state.time / end:.0f} %): inner (r - R)/R_I = "
                 f"{row['inner_radial_displacement']:+.5f}, energy {row['total_energy']:.6g}, "
