@@ -13,10 +13,6 @@ from __future__ import annotations
 
 import time
 
-import ufl
-
-from forms import residual
-from forms.inertia import Inertia
 from workbench import compat, plots
 from workbench.continuation import Step
 from workbench.eigen import EigenError, solve_eigenproblem
@@ -25,6 +21,7 @@ from workbench.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
+from workbench.studies.modes import modal_forms
 
 #: Eigenpairs computed at each load level; enough to follow the lowest through mode crossings.
 LOWEST = 6
@@ -48,11 +45,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         f"stepping to {scene.load.outer_pressure / mu / p_zoelly:.3g} times it")
     problem = inflation.setup(scene, comm, log)
     disc = problem.disc
-    du = ufl.TrialFunction(disc.V)
-    stiffness = compat.compile_form(ufl.derivative(residual(problem.terms, disc.ctx), disc.u, du))
-    acceleration = compat.function(disc.V, "acceleration")
-    mass = compat.compile_form(ufl.derivative(Inertia(acceleration).residual(disc.ctx), acceleration, du))
-    bcs = disc.bcs if disc.shell.sector == "octant" else []
+    stiffness, mass, bcs = modal_forms(disc, problem.terms)
     M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
     omega_b = breathing.breathing_frequency(ratio, nu)
     shift = (0.05 * omega_b) ** 2  # positive, so the singular K at buckling is never factorised alone

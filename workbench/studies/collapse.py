@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from workbench import plots
+from workbench import compat, plots
 from workbench.dynamics import DynamicsError, DynamicsSettings, Elastodynamics, StepState
 from workbench.fields import FieldWriter
 from workbench.outputs import RunOutput
@@ -24,7 +24,6 @@ from workbench.references import breathing, radial_dynamics
 from workbench.signals import oscillation_metrics
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
-from workbench import compat
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
 

@@ -47,6 +47,20 @@ def target_omega(scene: Scene) -> float:
     return breathing.membrane_frequency(scene.outer_ratio, scene.material.poisson_ratio)
 
 
+def modal_forms(disc, terms: tuple) -> tuple:
+    """(compiled tangent stiffness of ``terms``, compiled mass form, constraints) of a modal problem.
+
+    The mass form is the inertia term's linearisation in the acceleration;
+    an octant keeps its symmetry planes, the full shell is left free.
+    """
+    du = ufl.TrialFunction(disc.V)
+    stiffness = ufl.derivative(residual(terms, disc.ctx), disc.u, du)
+    acceleration = compat.function(disc.V, "acceleration")
+    mass = ufl.derivative(Inertia(acceleration).residual(disc.ctx), acceleration, du)
+    bcs = disc.bcs if disc.shell.sector == "octant" else []
+    return compat.compile_form(stiffness), compat.compile_form(mass), bcs
+
+
 def exact_frequency(kind: str, degree: int, omega: float, scene: Scene) -> float | None:
     """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch)."""
     ratio, nu = scene.outer_ratio, scene.material.poisson_ratio
@@ -76,13 +90,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         problem.ramp(log)
     disc = problem.disc
     terms = problem.terms if prestressed else (problem.material,)
-    du = ufl.TrialFunction(disc.V)
-    stiffness = ufl.derivative(residual(terms, disc.ctx), disc.u, du)
-    acceleration = compat.function(disc.V, "acceleration")
-    mass = ufl.derivative(Inertia(acceleration).residual(disc.ctx), acceleration, du)
-    bcs = disc.bcs if disc.shell.sector == "octant" else []
-    K = compat.assemble_matrix(compat.compile_form(stiffness), bcs, diagonal=1.0)
-    M = compat.assemble_matrix(compat.compile_form(mass), bcs, diagonal=0.0)
+    stiffness, mass, bcs = modal_forms(disc, terms)
+    K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
+    M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
     omega_target = target_omega(scene)
     count = scene.study.modes
     log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
