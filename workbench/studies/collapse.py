@@ -20,7 +20,7 @@ from workbench.dynamics import DynamicsError, DynamicsSettings, Elastodynamics, 
 from workbench.fields import FieldWriter
 from workbench.outputs import RunOutput
 from workbench.quantities import Measures
-from workbench.references import breathing, radial_dynamics
+from workbench.references import breathing, radial, radial_dynamics
 from workbench.signals import oscillation_metrics
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
@@ -154,7 +154,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
         f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
     if scene.output.plots and comm.rank == 0:
-        files += plots.collapse_plots(out.directory, scene, history, motion, linear, inflation.references(scene)[0])
+        files += plots.collapse_plots(out.directory, scene, history, motion, linear,
+                                      radial.linear_inflation(p_hat, ratio, nu))
     return study_summary(problem, results, reference, error, files)
 
 
