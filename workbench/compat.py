@@ -132,11 +132,6 @@ def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
     return dolfinx.io.VTKFile(comm, path, mode)
 
 
-def owned_size(space) -> int:
-    """Number of dofs owned by this rank (block size included)."""
-    return space.dofmap.index_map.size_local * space.dofmap.index_map_bs
-
-
 def global_size(space) -> int:
     return space.dofmap.index_map.size_global * space.dofmap.index_map_bs
 

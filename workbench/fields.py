@@ -67,9 +67,10 @@ class FieldWriter:
             names.append(f"{self.name}.pvd")
         return names
 
-    def append(self, time: float) -> None:
-        """Add one snapshot at ``time``; the file is closed again, so a killed run leaves it readable."""
-        functions = self.functions()
+    def append(self, time: float, functions: list | None = None) -> None:
+        """Add one snapshot at ``time`` (of ``functions`` if already interpolated); the file is closed again,
+        so a killed run leaves it readable."""
+        functions = functions or self.functions()
         with compat.xdmf_file(self.disc.comm, str(self.directory / f"{self.name}.xdmf"), "a") as xdmf:
             for function in functions:
                 xdmf.write_function(function, time)
@@ -80,10 +81,10 @@ class FieldWriter:
         if self.vtk_too:
             self._vtk.close()
 
-    def write(self, time: float = 0.0) -> list[str]:
+    def write(self, time: float = 0.0, functions: list | None = None) -> list[str]:
         """A single snapshot: mesh and fields."""
         names = self.start()
-        self.append(time)
+        self.append(time, functions)
         self.close()
         return names
 

@@ -64,7 +64,7 @@ class NewtonSettings:
     rtol: float = 1e-9
     atol: float = 1e-11
     max_iterations: int = 25
-    line_search: str = "bt"
+    line_search: str = "basic"  # full steps; the continuation cuts the load back on failure
     linear_solver: LinearSolver = field(default_factory=LinearSolver)
     quadrature_degree: int = 4
 

@@ -14,9 +14,8 @@ from workbench.outputs import write_atomic  # noqa: E402
 from workbench.references import radial  # noqa: E402
 
 
-def gather_profile(writer, comm) -> dict | None:
-    """Nodal R, r, J and stresses of the output fields, gathered on rank 0 (None elsewhere)."""
-    functions = writer.functions()
+def gather_profile(functions: list, comm) -> dict | None:
+    """Nodal R, r, J and stresses of the output fields (FieldWriter.functions), gathered on rank 0."""
     displacement, J, tau_rr, tau_hoop = functions
     space = J.function_space
     owned = space.dofmap.index_map.size_local

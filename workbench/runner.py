@@ -6,6 +6,8 @@ import time
 from pathlib import Path
 from types import ModuleType
 
+from mpi4py import MPI
+
 from workbench.failures import StudyFailure
 from workbench.outputs import RunOutput, provenance
 from workbench.scene import Scene
@@ -39,14 +41,8 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
         summary.update({"converged": False, "failure": str(error)})
         out.log(f"error: {error}")
         status = 1
-    summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=_max())
+    summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")
     out.log.close()
     return status
-
-
-def _max():
-    from mpi4py import MPI
-
-    return MPI.MAX

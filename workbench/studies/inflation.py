@@ -203,10 +203,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
     files = []
     if scene.output.fields or scene.output.plots:
         writer = FieldWriter(problem.disc, problem.material, out.directory)
+        functions = writer.functions()
     if scene.output.fields:
-        files += writer.write()
+        files += writer.write(0.0, functions)
     if scene.output.plots:
-        profile = plots.gather_profile(writer, comm)
+        profile = plots.gather_profile(functions, comm)
         if comm.rank == 0:
             files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
     return study_summary(problem, results, refs, errors, files)
