@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run test bench clean
+.PHONY: setup debs run test bench readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -46,6 +46,11 @@ test: setup
 bench: setup
 	$(PY) benchmarks/inflation.py
 	$(PY) benchmarks/collapse.py
+
+# Regenerate the README's "Scene reference" (its last section) from the schema.
+readme: setup
+	$(PY) -c "import pathlib, workbench.scene as s; p = pathlib.Path('README.md'); t = p.read_text(); \
+	p.write_text(t[:t.index('## Scene reference')] + s.reference_markdown())"
 
 clean:
 	rm -rf $(VENV) results *.egg-info

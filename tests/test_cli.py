@@ -57,7 +57,8 @@ def test_check_reports_derived_values():
     """check states the nondimensional numbers a run will be stated in."""
     result = command(["check", str(HEADLINE)])
     assert result.returncode == 0
-    assert "p/mu = 0.01" in result.stdout and "R_O/R_I = 1.02" in result.stdout
+    assert "pressure_ratio = 0.01" in result.stdout and "outer_ratio = 1.02" in result.stdout
+    assert "effects: none" in result.stdout
 
 
 def test_rerun_moves_the_previous_run_aside(tmp_path):

@@ -9,6 +9,7 @@ import tomli_w
 
 from workbench.scene import (
     DERIVED,
+    EFFECTS,
     FIELDS,
     SECTIONS,
     Bound,
@@ -65,7 +66,8 @@ def test_defaults_filled(tmp_path):
     assert scene.solver.linear_solver == "mumps" and scene.solver.rtol == 1e-9
     assert scene.output.fields is True and scene.output_dir == Path("results/my-case")
     resolved = scene.to_dict()
-    assert {f.key for f in FIELDS} == {f"{s}.{k}" for s, table in resolved.items() for k in table}
+    expected = {f.key for f in FIELDS if f.section not in EFFECTS and f.applies({"material.model": "neo-hookean"})}
+    assert expected == {f"{s}.{k}" for s, table in resolved.items() for k in table}
 
 
 def test_derived_values(tmp_path):
@@ -208,3 +210,52 @@ def test_reference_covers_schema():
         assert f"| `{field.key}` |" in text
     for key, _, _ in DERIVED:
         assert f"| `{key}` |" in text
+
+
+def test_effects_absent_by_default():
+    """A scene without effect tables declares none: each effect attribute is None, none is listed."""
+    scene = scene_from_dict(VALID)
+    assert scene.effects_active == ()
+    assert all(getattr(scene, name) is None for name in EFFECTS)
+
+
+def test_effect_table_declares_effect(tmp_path):
+    """An effect table turns its effect on, fills its defaults, and survives the round trip."""
+    raw = copy.deepcopy(VALID) | {"gas": {"polytropic_index": 1.095}, "ambient": {"pressure": 101325.0},
+                                  "liquid": {"density": 1000.0}}
+    scene = scene_from_dict(raw)
+    assert scene.effects_active == ("ambient", "gas", "liquid")
+    assert scene.liquid.viscosity == 0.0 and scene.gas.polytropic_index == 1.095
+    resolved = tmp_path / "resolved_scene.toml"
+    resolved.write_text(scene.to_toml())
+    assert load_scene(resolved) == scene
+
+
+def test_effect_needing_another_is_refused():
+    """Ultrasound acts through the liquid; declaring it alone is an error naming both tables."""
+    raw = copy.deepcopy(VALID) | {"ultrasound": {"amplitude": 1e5, "frequency": 5e6}}
+    with pytest.raises(SceneError, match=r"ultrasound: needs the \[liquid\] table"):
+        scene_from_dict(raw)
+
+
+def test_effect_required_key_named():
+    """A declared effect must give its required constants."""
+    with pytest.raises(SceneError, match="missing required key gas.polytropic_index"):
+        scene_from_dict(copy.deepcopy(VALID) | {"gas": {}})
+
+
+def test_key_of_another_model_is_refused():
+    """Keys of the neo-Hookean solid are errors for the liquid-crystal model, and are not required by it."""
+    raw = copy.deepcopy(VALID)
+    raw["material"]["model"] = "liquid-crystal"
+    with pytest.raises(SceneError, match="material.shear_modulus: applies only when material.model is 'neo-hookean'"):
+        scene_from_dict(raw)
+
+
+def test_study_refuses_undeclared_scope():
+    """A 3D study refuses an effect it does not simulate rather than ignore it."""
+    from workbench.studies import check_scope, study_module
+
+    scene = scene_from_dict(copy.deepcopy(VALID) | {"ambient": {"pressure": 101325.0}})
+    with pytest.raises(ValueError, match=r"\[ambient\]: study 'inflation' does not simulate"):
+        check_scope(scene, study_module("inflation"))

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from workbench.scene import SceneError, load_scene
+from workbench.studies import check_scope, study_module
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -37,16 +38,16 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         scene = load_scene(args.scene, args.overrides)
-        from workbench.studies import study_module
-
         study = study_module(scene.study.type)
+        check_scope(scene, study)
         study.validate(scene)
     except (SceneError, ValueError) as error:
         say(f"error: {error}", sys.stderr)
         return 2
     if args.command == "check":
-        say(f"{args.scene}: ok ({scene.study.type}; R_O/R_I = {scene.outer_ratio:.6g}, p/mu = {scene.pressure_ratio:.6g}, "
-            f"beta = {scene.material.beta:.6g}, time scale {scene.time_scale:.4g} s)")
+        derived = ", ".join(f"{key} = {value:.6g}" for key, value in scene.derived().items())
+        effects = ", ".join(scene.effects_active) or "none"
+        say(f"{args.scene}: ok ({scene.study.type}; {derived}; effects: {effects})")
         return 0
     from workbench.runner import run_scene
 

@@ -33,7 +33,8 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
     out.write_text("resolved_scene.toml", scene.to_toml())
     out.write_json("provenance.json", provenance(comm, argv))
     out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
-    summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size, "nondimensional": scene_numbers(scene)}
+    summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size,
+               "effects_active": list(scene.effects_active), "nondimensional": scene_numbers(scene)}
     try:
         summary.update(study.run(scene, out))
         status = 0

@@ -137,6 +137,11 @@ class Field:
     default: Any
     checks: tuple[Bound | Pattern, ...]
     doc: str
+    when: tuple[str, tuple[Any, ...]] | None = None
+
+    def applies(self, values: dict[str, Any]) -> bool:
+        """Whether the key belongs in a scene whose earlier fields are ``values``."""
+        return self.when is None or values.get(self.when[0]) in self.when[1]
 
     @property
     def section(self) -> str:
@@ -155,8 +160,9 @@ class Field:
 
 
 def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
-           *checks: Bound | Pattern, doc: str) -> Field:
-    return Field(key, kind, unit, default, checks, doc)
+           *checks: Bound | Pattern, doc: str, when: tuple[str, tuple[Any, ...]] | None = None) -> Field:
+    """One schema row; ``when=(key, values)`` makes it apply only when that earlier key is one of values."""
+    return Field(key, kind, unit, default, checks, doc, when)
 
 
 # ---------------------------------------------------------------- the schema
@@ -173,6 +179,25 @@ SECTIONS: dict[str, str] = {
     "output": "What the run writes, and where.",
 }
 
+# Optional sections: each is one physical effect, simulated only when its table is
+# present (the scene attribute is None otherwise). A study lists the effects it
+# implements in its module's EFFECTS and refuses any other.
+EFFECTS: dict[str, str] = {
+    "ambient": "Ambient pressure P_0 on the outer surface.",
+    "gas": "A polytropic gas filling the cavity; its equilibrium pressure balances the ambient and Laplace pressures.",
+    "liquid": "An incompressible Newtonian liquid outside the shell.",
+    "surface_tension": "Surface tensions of the inner (gas-shell) and outer (shell-liquid) interfaces.",
+    "ultrasound": "A driving pressure P_A sin(2π f t) added to the far-field liquid pressure.",
+    "shell_viscosity": "Kelvin-Voigt viscosity of the shell material.",
+}
+SECTIONS.update(EFFECTS)
+
+# Effects that make no sense without others: effect -> the effects it needs.
+EFFECT_NEEDS: dict[str, tuple[str, ...]] = {"ultrasound": ("liquid",)}
+
+_NEO_HOOKEAN = ("material.model", ("neo-hookean",))
+_LIQUID_CRYSTAL = ("material.model", ("liquid-crystal",))
+
 _NAME = Pattern(r"[^/\\.][^/\\]*", "a plain name (not empty, no `/` or `\\`, not starting with `.`)")
 
 FIELDS: tuple[Field, ...] = (
@@ -184,11 +209,12 @@ FIELDS: tuple[Field, ...] = (
     _field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin shell"),
     _field("geometry.geometric_order", (1, 2), "1", 2, doc="polynomial order of the cell geometry (2: curved cells)"),
     _field("geometry.cell", ("tetrahedron",), "", "tetrahedron", doc="cell type of the mesh"),
-    _field("material.model", ("neo-hookean",), "", "neo-hookean", doc="hyperelastic model of the shell"),
-    _field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ"),
-    _field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν"),
+    _field("material.model", ("neo-hookean", "liquid-crystal"), "", "neo-hookean",
+           doc="the shell's model: the compressible neo-Hookean solid of the 3D studies, or the thin liquid-crystal shell of the reduced Rayleigh-Plesset model (thesis ch. 4)"),
+    _field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ", when=_NEO_HOOKEAN),
+    _field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν", when=_NEO_HOOKEAN),
     _field("material.density", float, "kg/m^3", REQUIRED, gt(0), doc="mass density ρ of the shell"),
-    _field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates"),
+    _field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates", when=_NEO_HOOKEAN),
     _field("load.outer_pressure", float, "Pa", 0.0,
            doc="pressure on the outer surface, positive pushing inward; a follower load, only built when nonzero (buckling, modes)"),
     _field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
@@ -224,6 +250,15 @@ FIELDS: tuple[Field, ...] = (
     _field("output.fields", bool, "", True, doc="write the solution fields"),
     _field("output.plots", bool, "", True, doc="write the plots"),
     _field("output.snapshot_every", int, "1", 10, ge(0), doc="collapse: write the fields every this many steps (`0`: only the first and last)"),
+    _field("ambient.pressure", float, "Pa", REQUIRED, ge(0), doc="ambient pressure P_0"),
+    _field("gas.polytropic_index", float, "1", REQUIRED, gt(0), doc="polytropic exponent κ of the gas (1 isothermal, 1.4 adiabatic air)"),
+    _field("liquid.density", float, "kg/m^3", REQUIRED, gt(0), doc="density ρ_L of the liquid"),
+    _field("liquid.viscosity", float, "Pa s", 0.0, ge(0), doc="dynamic viscosity μ_L of the liquid"),
+    _field("surface_tension.inner", float, "N/m", 0.0, ge(0), doc="surface tension γ_1 of the inner (gas-shell) interface"),
+    _field("surface_tension.outer", float, "N/m", 0.0, ge(0), doc="surface tension γ_2 of the outer (shell-liquid) interface"),
+    _field("ultrasound.amplitude", float, "Pa", REQUIRED, ge(0), doc="acoustic pressure amplitude P_A"),
+    _field("ultrasound.frequency", float, "Hz", REQUIRED, gt(0), doc="driving frequency f"),
+    _field("shell_viscosity.viscosity", float, "Pa s", REQUIRED, ge(0), doc="shear viscosity η_s of the shell"),
 )
 
 _BY_KEY: dict[str, Field] = {f.key: f for f in FIELDS}
@@ -248,9 +283,9 @@ def _section_class(section: str, **namespace: Any) -> type:
     return cls
 
 
-def _beta(material: Any) -> float:
-    """ν/(1−2ν) = λ/(2μ), dimensionless."""
-    return beta_from_poisson(material.poisson_ratio)
+def _beta(material: Any) -> float | None:
+    """ν/(1−2ν) = λ/(2μ), dimensionless; None for a model without ν."""
+    return None if material.poisson_ratio is None else beta_from_poisson(material.poisson_ratio)
 
 
 _CLASSES: dict[str, type] = {
@@ -275,14 +310,23 @@ class _SceneMethods:
         return self.geometry.outer_radius / self.geometry.inner_radius
 
     @property
-    def pressure_ratio(self) -> float:
-        """p/μ, dimensionless."""
+    def pressure_ratio(self) -> float | None:
+        """p/μ, dimensionless; None without a shear modulus."""
+        if self.material.shear_modulus is None:
+            return None
         return self.load.inner_pressure / self.material.shear_modulus
 
     @property
-    def time_scale(self) -> float:
-        """sqrt(ρ R_I²/μ) in s."""
+    def time_scale(self) -> float | None:
+        """sqrt(ρ R_I²/μ) in s; None without a shear modulus."""
+        if self.material.shear_modulus is None:
+            return None
         return math.sqrt(self.material.density * self.geometry.inner_radius**2 / self.material.shear_modulus)
+
+    @property
+    def effects_active(self) -> tuple[str, ...]:
+        """The optional effects this scene declares, in schema order."""
+        return tuple(name for name in EFFECTS if getattr(self, name) is not None)
 
     @property
     def thickness(self) -> float:
@@ -295,21 +339,28 @@ class _SceneMethods:
         return Path(self.output.directory) if self.output.directory else Path("results") / self.name
 
     def derived(self) -> dict[str, float]:
-        """The DERIVED values by dotted name, for reporting."""
-        return {key: operator.attrgetter(key)(self) for key, _, _ in DERIVED}
+        """The DERIVED values that apply to this scene's model, by dotted name, for reporting."""
+        values = {key: operator.attrgetter(key)(self) for key, _, _ in DERIVED}
+        return {key: value for key, value in values.items() if value is not None}
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        """The fully resolved scene, every default filled, in the file's nested layout."""
+        """The fully resolved scene, every default filled, in the file's nested layout.
+
+        Keys that do not apply (another model's constants) and absent effects are left out,
+        so the result loads back as the same scene."""
         out = {"scene": {f.name: getattr(self, f.name) for f in FIELDS if f.section == "scene"}}
-        out.update({section: dataclasses.asdict(getattr(self, section)) for section in _CLASSES})
+        for section in _CLASSES:
+            if (table := getattr(self, section)) is not None:
+                out[section] = {k: v for k, v in dataclasses.asdict(table).items() if v is not None}
         return out
 
     def to_toml(self) -> str:
         """to_dict() as TOML, headed by comments giving the source and the derived values."""
         header = [f"# Resolved scene from {self.source}: every default filled in.",
                   "# Derived values (reported, not inputs):"]
-        header += [f"#   {key} = {value:.6g}{'' if unit == '1' else ' ' + unit}  ({meaning})"
-                   for (key, unit, meaning), value in zip(DERIVED, self.derived().values())]
+        derived = self.derived()
+        header += [f"#   {key} = {derived[key]:.6g}{'' if unit == '1' else ' ' + unit}  ({meaning})"
+                   for key, unit, meaning in DERIVED if key in derived]
         return "\n".join(header) + "\n\n" + tomli_w.dumps(self.to_dict())
 
 
@@ -434,9 +485,17 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
     """Every field's value by dotted key: given values converted, defaults filled, all checked."""
     values: dict[str, Any] = {}
     for field in FIELDS:
+        if field.section in EFFECTS and field.section not in raw:
+            continue
         table = raw.get(field.section, {})
         try:
-            if field.name in table:
+            if not field.applies(values):
+                if field.name in table:
+                    key, allowed = field.when
+                    raise _Reject(f"applies only when {key} is {' or '.join(map(repr, allowed))}, "
+                                  f"not {values[key]!r}; remove it")
+                value = None
+            elif field.name in table:
                 value = _convert(field, table[field.name])
             elif field.default is REQUIRED:
                 raise _error(source, field.section, f"missing required key {field.key}")
@@ -444,7 +503,7 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
                 value = Path(source).stem
             else:
                 value = field.default
-            for check in field.checks:
+            for check in field.checks if value is not None else ():
                 for item in (value if isinstance(value, tuple) and field.type is list else (value,)):
                     if reason := check.violation(item, values, field.unit):
                         raise _Reject(reason)
@@ -452,6 +511,11 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
             origin = f" (from override {origins[field.key]!r})" if field.key in origins else ""
             raise _error(source, field.key, f"{reject}{origin}") from None
         values[field.key] = value
+    for effect, needs in EFFECT_NEEDS.items():
+        missing = [need for need in needs if effect in raw and need not in raw]
+        if missing:
+            raise _error(source, effect, f"needs the [{'], ['.join(missing)}] table too, "
+                         "the medium this effect acts through")
     return values
 
 
@@ -499,6 +563,7 @@ def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
     values = _resolve(raw, source, origins)
     sections = {
         section: cls(**{f.name: values[f.key] for f in FIELDS if f.section == section})
+        if section not in EFFECTS or section in raw else None
         for section, cls in _CLASSES.items()
     }
     top = {f.name: values[f.key] for f in FIELDS if f.section == "scene"}
@@ -538,6 +603,13 @@ def _allowed(field: Field) -> str:
     return rules or {float: "any finite number", int: "any integer", str: "any text"}[field.type]
 
 
+def _condition(field: Field) -> str:
+    if field.when is None:
+        return ""
+    key, allowed = field.when
+    return f" (only when `{key}` is {' or '.join(f'`{_toml_value(v)}`' for v in allowed)})"
+
+
 def _default(field: Field) -> str:
     return repr(field.default) if isinstance(field.default, _Sentinel) else f"`{_toml_value(field.default)}`"
 
@@ -554,9 +626,12 @@ def reference_markdown() -> str:
     """The "Scene reference" documentation, generated from the schema."""
     lines = ["## Scene reference", "", _PREAMBLE, ""]
     for section, doc in SECTIONS.items():
+        if section in EFFECTS:
+            doc += " Optional: the effect is simulated only when this table is present."
+            doc += "".join(f" Needs [{need}]." for need in EFFECT_NEEDS.get(section, ()))
         lines += [f"### [{section}]", "", doc, "",
                   "| Key | Unit | Default | Allowed | Meaning |", "|---|---|---|---|---|"]
-        lines += [f"| `{f.key}` | {f.unit or '—'} | {_default(f)} | {_allowed(f)} | {f.doc} |"
+        lines += [f"| `{f.key}` | {f.unit or '—'} | {_default(f)} | {_allowed(f)} | {f.doc}{_condition(f)} |"
                   for f in FIELDS if f.section == section]
         lines.append("")
     lines += ["### Derived values", "",

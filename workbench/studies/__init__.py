@@ -1,8 +1,10 @@
 """The studies a scene can ask for, by ``study.type``.
 
 Each study module has ``validate(scene)`` (cheap checks that need physics,
-run before any output is written) and ``run(scene, out) -> dict`` (its part
-of summary.json).
+run before any output is written), ``run(scene, out) -> dict`` (its part
+of summary.json), ``MODELS``, the ``material.model`` values it can solve, and
+``EFFECTS``, the optional effects (scene tables such as ``[gas]``) it
+simulates; a scene declaring any other is refused.
 """
 
 from __future__ import annotations
@@ -15,7 +17,20 @@ STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.st
 
 
 def study_module(name: str) -> ModuleType:
+    """The module that implements study ``name`` (a ``study.type``)."""
     return importlib.import_module(STUDIES[name])
+
+
+def check_scope(scene, study: ModuleType) -> None:
+    """Refuse a material model the study cannot solve, or declared effects it does not simulate (never ignore one)."""
+    if scene.material.model not in study.MODELS:
+        raise ValueError(f"{scene.source}: material.model: study {scene.study.type!r} solves "
+                         f"{' or '.join(map(repr, study.MODELS))}, not {scene.material.model!r}")
+    unsupported = [name for name in scene.effects_active if name not in study.EFFECTS]
+    if unsupported:
+        supported = ", ".join(f"[{name}]" for name in study.EFFECTS) or "none"
+        raise ValueError(f"{scene.source}: {', '.join(f'[{n}]' for n in unsupported)}: study {scene.study.type!r} "
+                         f"does not simulate this effect (it simulates: {supported}); remove the table or choose another study")
 
 
 def study_summary(problem, results: dict, reference: dict, error: dict, files: list[str], **seconds: float) -> dict:

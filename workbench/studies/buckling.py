@@ -27,6 +27,10 @@ from workbench.studies.modes import modal_forms
 LOWEST = 6
 
 
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+
+
 def validate(scene: Scene) -> None:
     """An outer pressure to step up to, and no inner pressure (the reference is for external pressure alone)."""
     if not scene.load.outer_pressure > 0:

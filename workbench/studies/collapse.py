@@ -28,6 +28,10 @@ from workbench.studies import inflation, study_summary
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
 
 
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+
+
 def validate(scene: Scene) -> None:
     """The inflated initial state must exist: inner pressure only, below the limit pressure."""
     inflation.require_inner_pressure_only(scene)

@@ -119,6 +119,10 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     return problem
 
 
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+
+
 def validate(scene: Scene) -> None:
     """Cheap physical checks before any output: inner pressure only, below the limit pressure."""
     require_inner_pressure_only(scene)

@@ -35,6 +35,10 @@ from workbench.studies import inflation, study_summary
 BREATHING_RADIAL_PARTICIPATION = 0.9
 
 
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+
+
 def validate(scene: Scene) -> None:
     """A prestressed state must exist (load below the limit pressure)."""
     inflation.check_below_limit(scene)
