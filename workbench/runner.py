@@ -14,8 +14,8 @@ from workbench.scene import Scene
 
 
 def scene_numbers(scene: Scene) -> dict:
-    """The derived nondimensional values a run is stated in, with their SI scales."""
-    return {
+    """The derived nondimensional values a run is stated in, with their SI scales (those the model has)."""
+    numbers = {
         "outer_ratio": scene.outer_ratio,
         "thickness_ratio": scene.outer_ratio - 1.0,
         "pressure_ratio": scene.pressure_ratio,
@@ -24,6 +24,7 @@ def scene_numbers(scene: Scene) -> dict:
         "stress_scale_pa": scene.material.shear_modulus,
         "time_scale_s": scene.time_scale,
     }
+    return {key: value for key, value in numbers.items() if value is not None}
 
 
 def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None) -> int:

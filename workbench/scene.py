@@ -167,7 +167,7 @@ def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
 
 # ---------------------------------------------------------------- the schema
 
-STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling")
+STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling", "open-angle", "rayleigh-plesset", "lc-trends")
 
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
@@ -197,6 +197,9 @@ EFFECT_NEEDS: dict[str, tuple[str, ...]] = {"ultrasound": ("liquid",)}
 
 _NEO_HOOKEAN = ("material.model", ("neo-hookean",))
 _LIQUID_CRYSTAL = ("material.model", ("liquid-crystal",))
+_RAYLEIGH_PLESSET = ("study.type", ("rayleigh-plesset",))
+_LC_TRENDS = ("study.type", ("lc-trends",))
+_OPEN = ("geometry.sector", ("open-quarter",))
 
 _NAME = Pattern(r"[^/\\.][^/\\]*", "a plain name (not empty, no `/` or `\\`, not starting with `.`)")
 
@@ -205,7 +208,14 @@ FIELDS: tuple[Field, ...] = (
     _field("scene.description", str, "", "", doc="free text: what the scene is for"),
     _field("geometry.inner_radius", float, "m", REQUIRED, gt(0), doc="inner radius R_I of the undeformed shell"),
     _field("geometry.outer_radius", float, "m", REQUIRED, gt("geometry.inner_radius"), doc="outer radius R_O of the undeformed shell"),
-    _field("geometry.sector", ("octant", "full"), "", "octant", doc="mesh one octant (with symmetry conditions) or the full sphere"),
+    _field("geometry.sector", ("octant", "full", "open-quarter"), "", "octant",
+           doc="mesh one octant (with symmetry conditions), the full sphere, or a quarter (x, y ≥ 0, two symmetry planes) of the open shell with its south cap removed (study `open-angle`)"),
+    _field("geometry.rim_angle", float, "rad", REQUIRED, gt(0), lt(math.pi),
+           doc="reference polar angle Θ_op of the rim, from the north pole: the cap Θ > Θ_op around the south pole is removed (opening angle π − Θ_op)", when=_OPEN),
+    _field("geometry.support_angle", float, "rad", 0.1, gt(0), lt("geometry.rim_angle"),
+           doc="half-angle of the polar patch of the inner face that `load.support = \"pole-patch\"` holds; the mesh is split there", when=_OPEN),
+    _field("geometry.rim_refinement", float, "1", 3.0, ge(1), le(4),
+           doc="element size on the rim is the in-plane size over this, graded back to the in-plane size 0.3 R_I from the rim", when=_OPEN),
     _field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin shell"),
     _field("geometry.geometric_order", (1, 2), "1", 2, doc="polynomial order of the cell geometry (2: curved cells)"),
     _field("geometry.cell", ("tetrahedron",), "", "tetrahedron", doc="cell type of the mesh"),
@@ -214,9 +224,22 @@ FIELDS: tuple[Field, ...] = (
     _field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ", when=_NEO_HOOKEAN),
     _field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν", when=_NEO_HOOKEAN),
     _field("material.density", float, "kg/m^3", REQUIRED, gt(0), doc="mass density ρ of the shell"),
+    _field("material.leslie_viscosity", float, "Pa s", REQUIRED, ge(0),
+           doc="Leslie combination α = 4/3 (α_1 + α_5 + α_6) of the shell (thesis 4.43); MBBA: 0.035", when=_LIQUID_CRYSTAL),
+    _field("material.isotropic_viscosity", float, "Pa s", 0.0, ge(0),
+           doc="isotropic Leslie viscosity α_4 (MBBA: 0.0826); only `study.equation = \"corrected\"` has its interface stress, the thesis's (4.43) drops it",
+           when=_LIQUID_CRYSTAL),
+    _field("material.splay_constant", float, "N", REQUIRED, ge(0), doc="splay elastic constant K_1 of the liquid crystal (thesis 4.31)",
+           when=_LIQUID_CRYSTAL),
     _field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates", when=_NEO_HOOKEAN),
     _field("load.outer_pressure", float, "Pa", 0.0,
            doc="pressure on the outer surface, positive pushing inward; a follower load, only built when nonzero (buckling, modes)"),
+    _field("load.rim_mode", ("traction", "self-equilibrated"), "", "traction",
+           doc="open shell: `traction`, the Cauchy tension `load.rim_traction` on the deformed rim (3.70); `self-equilibrated`, the nominal traction the removed cap carried in the inflated full shell (from the 1D solution at `load.inner_pressure`)", when=_OPEN),
+    _field("load.rim_traction", float, "Pa", 0.0,
+           doc="open shell, `rim_mode = \"traction\"`: normal Cauchy traction τ_θθ = p̂ μ on the deformed rim, positive pulling the rim open (tension)", when=_OPEN),
+    _field("load.support", ("none", "pole-patch"), "", "none",
+           doc="open shell: `pole-patch` holds u_z = 0 on the inner face within `geometry.support_angle` of the north pole; `none` refuses loads with a nonzero axial resultant (no static equilibrium)", when=_OPEN),
     _field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
     _field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     _field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
@@ -238,6 +261,29 @@ FIELDS: tuple[Field, ...] = (
            doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
     _field("study.extra_targets", list, "Hz", (), gt(0),
            doc="modes: further shift-invert targets, `study.modes` eigenpairs near each; e.g. a torsional family far above the lowest modes"),
+    _field("study.equation", ("thesis", "corrected"), "", "thesis",
+           doc="rayleigh-plesset: (4.44) as printed, or corrected (α_4 interface stress kept, splay force with the sign of 4.35); see the README",
+           when=_RAYLEIGH_PLESSET),
+    _field("study.forcing_periods", float, "1", 15.0, gt(0), le(10000),
+           doc="rayleigh-plesset: length of the forced run in periods 1/f of the ultrasound", when=_RAYLEIGH_PLESSET),
+    _field("study.decay_displacement", float, "1", 1e-3, gt(0), le(0.5),
+           doc="rayleigh-plesset: initial R_1/R_o1 − 1 of the unforced free-decay run", when=_RAYLEIGH_PLESSET),
+    _field("study.decay_periods", float, "1", 10.0, ge(2), le(10000),
+           doc="rayleigh-plesset: length of the free-decay run in linear natural periods 1/f_0", when=_RAYLEIGH_PLESSET),
+    _field("study.ode_tolerance", float, "1", 1e-9, gt(0), le(1e-3),
+           doc="rayleigh-plesset: local error tolerance of the adaptive PETSc TS, relative to R_o1 and R_o1 ω_0", when=_RAYLEIGH_PLESSET),
+    _field("study.min_radius_ratio", float, "1", 0.05, gt(0), lt(1),
+           doc="rayleigh-plesset: the run fails if R_1 falls below this fraction of R_o1 (the forcing collapses the bubble)",
+           when=_RAYLEIGH_PLESSET),
+    _field("study.trend_points", int, "1", 41, ge(3), le(10000), doc="lc-trends: points along each parameter range", when=_LC_TRENDS),
+    _field("study.viscosity_range", list, "Pa s", (0.0, 0.2), ge(0),
+           doc="lc-trends: [first, last] Leslie combination α of Fig 4.3", when=_LC_TRENDS),
+    _field("study.density_range", list, "kg/m^3", (900.0, 1300.0), gt(0),
+           doc="lc-trends: [first, last] shell density ρ_S of Figs 4.4 and 4.7", when=_LC_TRENDS),
+    _field("study.thickness_range", list, "m", (1e-9, 50e-9), gt(0),
+           doc="lc-trends: [first, last] shell thickness R_o2 − R_o1 of Fig 4.5 (R_o2 fixed)", when=_LC_TRENDS),
+    _field("study.tension_range", list, "N/m", (0.0, 0.1), ge(0),
+           doc="lc-trends: [first, last] surface tension γ = γ_1 = γ_2 of Fig 4.6", when=_LC_TRENDS),
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),

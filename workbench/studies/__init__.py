@@ -4,7 +4,8 @@ Each study module has ``validate(scene)`` (cheap checks that need physics,
 run before any output is written), ``run(scene, out) -> dict`` (its part
 of summary.json), ``MODELS``, the ``material.model`` values it can solve, and
 ``EFFECTS``, the optional effects (scene tables such as ``[gas]``) it
-simulates; a scene declaring any other is refused.
+simulates; a scene declaring any other is refused. ``SECTORS``, if defined,
+lists the ``geometry.sector`` values it meshes (default: the closed shells).
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ import importlib
 from types import ModuleType
 
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
-           "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling"}
+           "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling",
+           "open-angle": "workbench.studies.open_angle",
+           "rayleigh-plesset": "workbench.studies.rayleigh_plesset", "lc-trends": "workbench.studies.lc_trends"}
+
+CLOSED_SECTORS = ("octant", "full")
 
 
 def study_module(name: str) -> ModuleType:
@@ -26,6 +31,10 @@ def check_scope(scene, study: ModuleType) -> None:
     if scene.material.model not in study.MODELS:
         raise ValueError(f"{scene.source}: material.model: study {scene.study.type!r} solves "
                          f"{' or '.join(map(repr, study.MODELS))}, not {scene.material.model!r}")
+    sectors = getattr(study, "SECTORS", CLOSED_SECTORS)
+    if scene.geometry.sector not in sectors:
+        raise ValueError(f"{scene.source}: geometry.sector: study {scene.study.type!r} meshes "
+                         f"{' or '.join(map(repr, sectors))}, not {scene.geometry.sector!r}")
     unsupported = [name for name in scene.effects_active if name not in study.EFFECTS]
     if unsupported:
         supported = ", ".join(f"[{name}]" for name in study.EFFECTS) or "none"
