@@ -27,8 +27,11 @@ GROUPS: dict[str, int] = {
     "symmetry_x": 3,  # the plane x = 0 (normal along x)
     "symmetry_y": 4,
     "symmetry_z": 5,
+    "rim": 6,  # the cut face of an open shell (geometry/open_shell.py)
 }
 SECTORS = ("octant", "full")
+#: The symmetry planes each sector is bounded by.
+SECTOR_PLANES = {"octant": ("symmetry_x", "symmetry_y", "symmetry_z"), "full": (), "open-quarter": ("symmetry_x", "symmetry_y")}
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ class ShellMesh:
 
     @property
     def symmetry_planes(self) -> tuple[str, ...]:
-        return ("symmetry_x", "symmetry_y", "symmetry_z") if self.sector == "octant" else ()
+        return SECTOR_PLANES[self.sector]
 
 
 def default_mesh_size(outer_ratio: float) -> float:
@@ -96,14 +99,23 @@ def build_shell(
     if not outer_ratio > 1.0:
         raise ValueError(f"outer_ratio must exceed 1, got {outer_ratio}")
     h = default_mesh_size(outer_ratio) if mesh_size is None else mesh_size
+
+    def build() -> None:
+        _build_occ_shell(outer_ratio, sector)
+        name_groups(outer_ratio)
+
+    return mesh_model(comm, build, outer_ratio, sector, h, geometric_order)
+
+
+def mesh_model(comm: MPI.Comm, build, outer_ratio: float, sector: str, h: float, geometric_order: int) -> ShellMesh:
+    """Run ``build()`` (geometry, named groups, optional size fields) on rank 0, mesh it, distribute it."""
     report = None
     gmsh.initialize()
     try:
         if comm.rank == 0:
             gmsh.option.setNumber("General.Terminal", 0)
             gmsh.model.add("shell")
-            _build_occ_shell(outer_ratio, sector)
-            _name_groups(outer_ratio)
+            build()
             gmsh.option.setNumber("Mesh.MeshSizeMax", h)
             gmsh.option.setNumber("Mesh.MeshSizeMin", 0.25 * h)
             gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
@@ -136,23 +148,23 @@ def _build_occ_shell(outer_ratio: float, sector: str) -> None:
     occ.synchronize()
 
 
-def _name_groups(outer_ratio: float) -> None:
-    """Classify each boundary face by its geometry and name it."""
+def name_groups(outer_ratio: float, planes: str = "xyz", other: str | None = None) -> None:
+    """Classify each boundary face by its geometry and name it (``other``: the name of any remaining face)."""
     volumes = [tag for _, tag in gmsh.model.getEntities(3)]
     gmsh.model.addPhysicalGroup(3, volumes, GROUPS["shell"])
     gmsh.model.setPhysicalName(3, GROUPS["shell"], "shell")
     boundary = gmsh.model.getBoundary([(3, v) for v in volumes], combined=True, oriented=False)
-    members: dict[str, list[int]] = {name: [] for name in ("inner", "outer", "symmetry_x", "symmetry_y", "symmetry_z")}
+    members: dict[str, list[int]] = {name: [] for name in ("inner", "outer", "symmetry_x", "symmetry_y", "symmetry_z", "rim")}
     for _, tag in boundary:
-        members[_classify_face(tag, outer_ratio)].append(tag)
+        members[_classify_face(tag, outer_ratio, planes, other)].append(tag)
     for name, tags in members.items():
         if tags:
             gmsh.model.addPhysicalGroup(2, tags, GROUPS[name])
             gmsh.model.setPhysicalName(2, GROUPS[name], name)
 
 
-def _classify_face(tag: int, outer_ratio: float) -> str:
-    """Name a face from a point in its interior: sphere by radius, plane by its zero coordinate."""
+def _classify_face(tag: int, outer_ratio: float, planes: str = "xyz", other: str | None = None) -> str:
+    """Name a face from a point in its interior: sphere by radius, plane by its zero coordinate, else ``other``."""
     lo, hi = gmsh.model.getParametrizationBounds(2, tag)
     point = np.array(gmsh.model.getValue(2, tag, [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2]))
     radius = np.linalg.norm(point)
@@ -163,8 +175,10 @@ def _classify_face(tag: int, outer_ratio: float) -> str:
         return "outer"
     x_min, y_min, z_min, x_max, y_max, z_max = gmsh.model.getBoundingBox(2, tag)
     for axis, (a, b) in zip("xyz", ((x_min, x_max), (y_min, y_max), (z_min, z_max))):
-        if abs(a) < tol and abs(b) < tol:
+        if axis in planes and abs(a) < tol and abs(b) < tol:
             return f"symmetry_{axis}"
+    if other is not None:
+        return other
     raise RuntimeError(f"gmsh face {tag} is neither spherical nor a symmetry plane (point {point})")
 
 

@@ -77,6 +77,18 @@ def assemble_residual(b: PETSc.Vec, residual, jacobian, bcs, x: PETSc.Vec) -> No
     dolfinx.fem.petsc.set_bc(b, bcs, x, -1.0)
 
 
+def assemble_vector(form) -> PETSc.Vec:
+    """A compiled linear form assembled with no boundary conditions, ghost contributions summed."""
+    b = dolfinx.fem.petsc.assemble_vector(form)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    return b
+
+
+def zero_dirichlet_rows(b: PETSc.Vec, bcs) -> None:
+    """b = 0 on the (homogeneous) Dirichlet dofs."""
+    dolfinx.fem.petsc.set_bc(b, bcs)
+
+
 def assemble_jacobian(A: PETSc.Mat, jacobian, bcs, diagonal: float = 1.0) -> None:
     """A = jacobian with identity rows and columns on Dirichlet dofs."""
     A.zeroEntries()
@@ -93,6 +105,11 @@ def assemble_matrix(form, bcs=(), diagonal: float = 1.0) -> PETSc.Mat:
 def dirichlet_zero(space, dofs: np.ndarray):
     """Homogeneous Dirichlet condition on the given dofs of a (sub)space."""
     return dolfinx.fem.dirichletbc(PETSc.ScalarType(0), dofs, space)
+
+
+def dirichlet_constant(space, dofs: np.ndarray, value: dolfinx.fem.Constant):
+    """Dirichlet condition u = value (a Constant the caller may change between solves) on the given dofs."""
+    return dolfinx.fem.dirichletbc(value, dofs, space)
 
 
 def locate_facet_dofs(space, facets: np.ndarray, tdim: int = 2) -> np.ndarray:

@@ -10,7 +10,10 @@ self-equilibrated loads of a closed shell:
   modes (they are independent) and a spherically symmetric displacement
   satisfies them exactly, so they pin the gauge without loading the shell;
   ``tests/test_inflation.py`` checks that the full shell gives the octant's
-  answer.
+  answer;
+- open quarter (``geometry/open_shell.py``): the planes x = 0 and y = 0
+  leave the axial translation, which the open-angle study removes with
+  ``axial_support`` (a declared support patch, or the pole point as a gauge).
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ class Discretisation:
     @property
     def sector_copies(self) -> int:
         """How many copies of the meshed sector make the whole shell."""
-        return 8 if self.shell.sector == "octant" else 1
+        return {"octant": 8, "open-quarter": 4, "full": 1}[self.shell.sector]
 
 
 def discretise(shell: ShellMesh, degree: int, quadrature_degree: int) -> Discretisation:
@@ -67,7 +70,7 @@ def discretise(shell: ShellMesh, degree: int, quadrature_degree: int) -> Discret
     dx = ufl.Measure("dx", domain=shell.mesh, metadata=metadata)
     ds = ufl.Measure("ds", domain=shell.mesh, subdomain_data=shell.facet_tags, metadata=metadata)
     ctx = FormContext(u=u, v=ufl.TestFunction(V), dx=dx, ds=ds, groups=GROUPS)
-    bcs = _symmetry_bcs(shell, V) if shell.sector == "octant" else _point_support_bcs(shell, V)
+    bcs = _symmetry_bcs(shell, V) if shell.symmetry_planes else _point_support_bcs(shell, V)
     return Discretisation(shell, V, u, bcs, ctx, degree, quadrature_degree)
 
 
@@ -95,3 +98,24 @@ def _point_support_bcs(shell: ShellMesh, V) -> list:
     if found != 6:
         raise RuntimeError(f"the 3-2-1 support found {found} of its 6 point dofs: the poles and (1, 0, 0) must be mesh vertices")
     return bcs
+
+
+def axial_support(disc: Discretisation, polar_angle: float, value=None) -> tuple[object, np.ndarray]:
+    """u_z = 0 (or ``value``, a Constant) on the inner face within ``polar_angle`` (rad) of the north pole;
+    0 means the pole point alone.
+
+    Returns the condition and its dofs (local, in the parent space), whose
+    residual entries are the support's reaction. Raises if no dof is found.
+    """
+    sub = disc.V.sub(2)
+    cos_limit = np.cos(polar_angle) - 1e-9
+
+    def patch(x: np.ndarray) -> np.ndarray:
+        radius = np.linalg.norm(x, axis=0)
+        return (np.abs(radius - 1.0) < 1e-8) & (x[2] >= cos_limit * radius)
+
+    dofs = compat.locate_sub_dofs_geometrical(sub, patch)
+    if disc.comm.allreduce(compat.count_owned(disc.V, dofs)) == 0:
+        raise RuntimeError(f"no inner-face node within {polar_angle} rad of the north pole: the pole must be a mesh vertex")
+    bc = compat.dirichlet_zero(sub, dofs) if value is None else compat.dirichlet_constant(sub, dofs, value)
+    return bc, dofs

@@ -161,3 +161,34 @@ def buckling_plot(directory: Path, scene, levels: list[dict], p_cr: float, p_zoe
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return [_save(fig, directory / "buckling.png")]
+
+
+def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> list[str]:
+    """theta - Theta, r - R and the Cauchy stresses along the meridian y = 0 against Theta (thesis ch. 3).
+
+    ``table`` has the columns of ``workbench.meridian.COLUMNS``; nodes are coloured by
+    their depth in the shell. ``full_shell`` (a RadialState or None) adds the 1D
+    inflation's inner and outer values, which a self-equilibrated shell must reproduce.
+    """
+    R, Theta, r, theta = table[:, 0], table[:, 1], table[:, 2], table[:, 3]
+    depth = (R - 1.0) / (scene.outer_ratio - 1.0)
+    panels = [(theta - Theta, "theta - Theta (rad)", None), (r - R, "(r - R) / R_I", "u"),
+              (table[:, 4], "tau_rr / mu", "tau_rr"), (table[:, 5], "tau_thth / mu", "tau_tt"),
+              (table[:, 6], "tau_phph / mu", "tau_tt"), (table[:, 7], "tau_rth / mu", None)]
+    fig, axes = plt.subplots(2, 3, figsize=(16, 8))
+    fig.subplots_adjust(wspace=0.35, hspace=0.3)
+    for ax, (values, label, reference) in zip(axes.flat, panels):
+        points = ax.scatter(np.degrees(Theta), values, c=depth, s=6, cmap="viridis", vmin=0, vmax=1)
+        if full_shell is not None and reference is not None:
+            ends = {"u": full_shell.y - full_shell.Y, "tau_rr": full_shell.tau_rr, "tau_tt": full_shell.tau_tt}[reference]
+            for index, style in ((0, "--"), (-1, ":")):
+                ax.axhline(ends[index], color="k", ls=style, lw=1,
+                           label=f"full shell (1D), {'inner' if index == 0 else 'outer'} face")
+            ax.legend(fontsize=7)
+        ax.axvline(np.degrees(scene.geometry.rim_angle), color="r", lw=0.8)
+        ax.set_xlabel("reference polar angle Theta (deg); red: the rim")
+        ax.set_ylabel(label)
+    fig.colorbar(points, ax=axes, label="(R - R_I) / (R_O - R_I)")
+    fig.suptitle(f"open shell, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, rim mode {scene.load.rim_mode}, "
+                 f"p/mu = {scene.pressure_ratio:.4g}, R_O/R_I = {scene.outer_ratio:.4g}")
+    return [_save(fig, directory / "open_angle_meridian.png")]

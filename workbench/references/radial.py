@@ -75,6 +75,11 @@ class RadialState:
         return float(self.y[-1] - self.Y[-1])
 
     @property
+    def nominal_hoop(self) -> np.ndarray:
+        """Nominal (first Piola) hoop stress P_t = tau_tt J / lam_t, lam_t = y/Y: the force per reference area on a meridional cut."""
+        return self.tau_tt * self.J * self.Y / self.y
+
+    @property
     def cavity_volume_ratio(self) -> float:
         """Cavity volume over its reference value, y(1)^3."""
         return float(self.y[0] ** 3)
@@ -181,8 +186,9 @@ def _solve_radial_bvp(
     mesh: np.ndarray,
     guess: np.ndarray,
     tol: float,
+    outer_bc: Callable[[np.ndarray], float] = lambda zb: zb[1],
 ) -> Any:
-    """solve_bvp for z = (y, P_r) on [1, Y_O]; P_r(Y_O) = 0 and inner_bc(z(1)) = 0.
+    """solve_bvp for z = (y, P_r) on [1, Y_O]; inner_bc(z(1)) = 0 and outer_bc(z(Y_O)) = 0 (default P_r = 0).
 
     Returns the scipy solution, or None when the solver did not converge.
     """
@@ -195,7 +201,7 @@ def _solve_radial_bvp(
         return np.vstack([s, -2.0 * (P - P_t) / Y])
 
     def bc(za: np.ndarray, zb: np.ndarray) -> np.ndarray:
-        return np.array([inner_bc(za), zb[1]])
+        return np.array([inner_bc(za), outer_bc(zb)])
 
     with np.errstate(all="ignore"):
         sol = solve_bvp(rhs, bc, mesh, guess, tol=tol, max_nodes=_MAX_NODES)
@@ -223,6 +229,36 @@ def _nonlinear_bvp(p_hat: float, outer_ratio: float, nu: float, beta: float, tol
             f"solve_bvp did not converge for p_hat={p_hat}, Y_O={outer_ratio}, nu={nu}; "
             f"p_hat={p_hat} is probably above the limit pressure (see limit_pressure)"
         )
+    return _bvp_state(sol, beta, p_hat, outer_ratio, nu, n)
+
+
+def bubble_equilibrium(
+    p_hat: float, outer_ratio: float, nu: float, *, gas_pressure: float = 0.0, kappa: float = 1.0,
+    ambient: float = 0.0, inner_tension: float = 0.0, outer_tension: float = 0.0, tol: float = 1e-10, n: int = 201,
+) -> RadialState:
+    """Finite-strain equilibrium with a gas, ambient pressure and surface tensions (all over mu, lengths R_I).
+
+    Boundary conditions on the Cauchy radial stress (P_r = tau_rr y^2/Y^2):
+    tau_rr(1) = -(p_hat + p_g - 2 gamma_1/y(1)), p_g = gas_pressure y(1)^(-3 kappa)
+    (the polytropic gas referred to the undeformed cavity; 0: no gas), and
+    tau_rr(Y_O) = -(ambient + 2 gamma_2/y(Y_O)). The reference of the gas,
+    surface-tension and ambient effects of the 3D studies.
+    """
+    beta = _check_input(p_hat, outer_ratio, nu, n)
+
+    def inner_bc(za: np.ndarray) -> float:
+        y1 = za[0]
+        return za[1] + (p_hat + gas_pressure * y1 ** (-3.0 * kappa) - 2.0 * inner_tension / y1) * y1**2
+
+    def outer_bc(zb: np.ndarray) -> float:
+        y2 = zb[0]
+        return zb[1] + (ambient + 2.0 * outer_tension / y2) * y2**2 / outer_ratio**2
+
+    lin = linear_inflation(p_hat, outer_ratio, nu, n)
+    guess = np.vstack([lin.y, lin.tau_rr * lin.y**2 / lin.Y**2])
+    sol = _solve_radial_bvp(beta, outer_ratio, inner_bc, lin.Y, guess, tol, outer_bc)
+    if sol is None:
+        raise RuntimeError(f"solve_bvp did not converge for the bubble equilibrium at p_hat={p_hat}, Y_O={outer_ratio}, nu={nu}")
     return _bvp_state(sol, beta, p_hat, outer_ratio, nu, n)
 
 

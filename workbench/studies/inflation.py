@@ -75,9 +75,7 @@ class InflationProblem:
                 self.outer_pressure.value = factor * outer_target
 
         def report(step: Step) -> None:
-            rep = step.report
-            log(f"  load factor {step.load_factor:.4g}: {rep.iterations} Newton iterations, "
-                f"|R| = {rep.residual_norm:.2e}, min det F = {rep.min_det_F:.4f}, {rep.seconds:.2f} s")
+            log_step(log, step)
             on_step(step)
 
         self.steps = step_load(
@@ -98,15 +96,27 @@ class InflationProblem:
         return terms + ((FollowerPressure("outer", self.outer_pressure),) if self.outer_pressure is not None else ())
 
 
+def log_step(log: Log, step: Step) -> None:
+    """One progress line for a converged load step."""
+    rep = step.report
+    log(f"  load factor {step.load_factor:.4g}: {rep.iterations} Newton iterations, "
+        f"|R| = {rep.residual_norm:.2e}, min det F = {rep.min_det_F:.4f}, {rep.seconds:.2f} s")
+
+
+def log_mesh(log: Log, shell, seconds: float) -> None:
+    """One line describing a mesh: sector, cells, size, elements through the thickness, quality."""
+    r = shell.report
+    log(f"mesh: {r.sector}, {r.cells} cells of order {r.geometric_order}, h = {r.mesh_size:.3g} R_I, "
+        f"{r.elements_through_thickness:.2f} elements through the thickness, "
+        f"min quality {r.min_quality:.2f} ({seconds:.1f} s)")
+
+
 def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     """Mesh, discretise and compile the inflation problem of ``scene``."""
     start = time.perf_counter()
     shell = mesh_scene(scene, comm)
     mesh_seconds = time.perf_counter() - start
-    r = shell.report
-    log(f"mesh: {r.sector}, {r.cells} cells of order {r.geometric_order}, h = {r.mesh_size:.3g} R_I, "
-        f"{r.elements_through_thickness:.2f} elements through the thickness, "
-        f"min quality {r.min_quality:.2f} ({mesh_seconds:.1f} s)")
+    log_mesh(log, shell, mesh_seconds)
     disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
     material = NeoHookean(scene.material.beta)
     pressure = compat.constant(shell.mesh, 0.0)

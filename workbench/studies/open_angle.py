@@ -1,0 +1,319 @@
+"""The open-angle problem (thesis chapter 3): a shell with its south cap removed, loaded at the rim.
+
+The reference shell is 1 <= R <= Y_O, Theta <= Theta_op (``geometry.rim_angle``);
+a quarter is meshed (``geometry/open_shell.py``). Two rim loads:
+
+- ``traction``: the thesis's condition (3.70), a normal Cauchy tension
+  tau_thth = p_hat mu on the deformed rim, faces radially traction free (3.71)
+  (plus ``load.inner_pressure`` if declared). Its axial resultant is not zero,
+  so a support must be declared (``load.support``); without one the study
+  refuses before any meshing, since no static equilibrium exists.
+- ``self-equilibrated``: the inner pressure plus the nominal traction P N the
+  removed cap carried in the inflated full shell, from the 1D nonlinear
+  solution (2.98)-(2.100) at every load step. The open shell must then
+  reproduce the full-shell inflation (``error.full_shell``); only the axial
+  translation is left, a gauge: the north pole's u_z is held at its full-shell
+  value (so the centre stays at the origin and theta(Theta) is meaningful),
+  and its reaction is reported (~0).
+
+Loads are ramped by SNES Newton solves with cutback (``workbench/continuation.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from forms import residual
+from forms.loads import FollowerPressure
+from forms.material import NeoHookean
+from forms.rim import RimNominalTraction, RimTension
+from geometry.open_shell import build_open_shell
+from workbench import compat, plots
+from workbench.continuation import Step, step_load
+from workbench.discretisation import Discretisation, axial_support, discretise
+from workbench.meridian import COLUMNS, OpenShellFields, polar_angle
+from workbench.nonlinear import NewtonSolver, Timings
+from workbench.outputs import Log, RunOutput, write_atomic
+from workbench.references import radial
+from workbench.scene import Scene
+from workbench.studies import inflation, study_summary
+
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+SECTORS = ("open-quarter",)
+#: Relative size below which the declared loads' axial resultant counts as zero.
+ZERO_RESULTANT = 1e-9
+
+
+def rim_tension_ratio(scene: Scene) -> float:
+    """p_hat of (3.70): the rim's Cauchy tension over mu."""
+    return scene.load.rim_traction / scene.material.shear_modulus
+
+
+def axial_resultant(scene: Scene) -> dict:
+    """Axial force of the declared loads on the whole shell, units of mu R_I^2, closed form.
+
+    Rim tension t on the reference rim (area pi (Y_O^2 - 1) sin Theta_op),
+    along e_Theta whose z part is -sin Theta_op: -pi t (Y_O^2 - 1) sin^2.
+    Inner pressure p on the open inner face: +pi p sin^2 (reference area; the
+    current area for the self-equilibrated state, y(1)^2 times it). The
+    self-equilibrated rim carries -2 pi sin^2 int_1^Y_O R P_t dR, which the
+    1D equilibrium d(R^2 P_r)/dR = 2 R P_t makes exactly minus the pressure's.
+    """
+    sin2 = math.sin(scene.geometry.rim_angle) ** 2
+    p_hat = scene.pressure_ratio
+    if scene.load.rim_mode == "traction":
+        rim = -math.pi * rim_tension_ratio(scene) * (scene.outer_ratio ** 2 - 1.0) * sin2
+        pressure = math.pi * p_hat * sin2
+    else:
+        state = radial.nonlinear_inflation(p_hat, scene.outer_ratio, scene.material.poisson_ratio, n=2001)
+        rim = -2.0 * math.pi * sin2 * float(np.trapz(state.Y * state.nominal_hoop, state.Y))
+        pressure = math.pi * p_hat * state.y[0] ** 2 * sin2
+    return {"rim": rim, "inner_pressure": pressure, "total": rim + pressure}
+
+
+def needs_support(resultant: dict) -> bool:
+    """Whether the resultant is nonzero relative to the loads that make it."""
+    return abs(resultant["total"]) > ZERO_RESULTANT * (abs(resultant["rim"]) + abs(resultant["inner_pressure"]))
+
+
+def validate(scene: Scene) -> None:
+    """Refuse what has no static solution (a net axial force without support) before any meshing."""
+    load = scene.load
+    if load.outer_pressure:
+        raise ValueError("load.outer_pressure: the open-angle study loads the rim and the inner face only; remove it")
+    if load.rim_mode == "self-equilibrated":
+        if load.rim_traction:
+            raise ValueError("load.rim_traction: the self-equilibrated rim carries the removed cap's traction from the "
+                             "1D full-shell solution at load.inner_pressure; remove load.rim_traction or use rim_mode = \"traction\"")
+        if load.support != "none":
+            raise ValueError("load.support: a self-equilibrated open shell needs no support (its axial translation is "
+                             "fixed at the north pole without load); a support patch would carry load; set it to \"none\"")
+        inflation.check_below_limit(scene)
+        return
+    resultant = axial_resultant(scene)
+    if load.support == "none" and needs_support(resultant):
+        F = resultant["total"]
+        newtons = F * scene.material.shear_modulus * scene.geometry.inner_radius ** 2
+        raise ValueError(
+            f"load.support: no static equilibrium exists: the declared loads have a net axial force "
+            f"F_z = {F:.4g} mu R_I^2 ({newtons:.3g} N) on the shell (rim tension {resultant['rim']:.4g}, inner "
+            f"pressure {resultant['inner_pressure']:.4g}), and an unsupported body under a net force accelerates "
+            f"instead of coming to rest. Remedies: declare a support (load.support = \"pole-patch\"), or load the "
+            f"rim with the traction the removed cap carried (load.rim_mode = \"self-equilibrated\")")
+
+
+def mesh_scene(scene: Scene, comm):
+    """The scene's quarter open shell, lengths in units of R_I."""
+    g = scene.geometry
+    return build_open_shell(comm, scene.outer_ratio, g.rim_angle, support_angle=g.support_angle,
+                            mesh_size=g.mesh_size / g.inner_radius if g.mesh_size else None,
+                            rim_refinement=g.rim_refinement, geometric_order=g.geometric_order)
+
+
+@dataclass
+class OpenShellProblem:
+    """A discretised open shell with its rim load and axial support, ready to ramp."""
+
+    scene: Scene
+    disc: Discretisation
+    material: NeoHookean
+    pressure: object  # dolfinx Constant: inner p/mu currently applied
+    tension: object | None  # dolfinx Constant: rim tension / mu (traction mode)
+    hoop: object | None  # dolfinx Function: nominal hoop stress of the 1D state on the rim (self-equilibrated)
+    support_dofs: np.ndarray
+    pole_displacement: object  # dolfinx Constant: the gauge value of u_z at the north pole
+    solver: NewtonSolver | None
+    timings: Timings
+    mesh_seconds: float
+    steps: list[Step] = field(default_factory=list)
+
+    @property
+    def terms(self) -> tuple:
+        """The declared terms: energy, inner pressure, and the rim load of the scene's rim_mode."""
+        rim = RimTension(self.tension) if self.tension is not None else RimNominalTraction(self.hoop)
+        return (self.material, FollowerPressure("inner", self.pressure), rim)
+
+    def set_load(self, factor: float) -> None:
+        """Apply ``factor`` times the scene's loads (self-equilibrated: the 1D cut traction at that pressure)."""
+        p_hat = factor * self.scene.pressure_ratio
+        self.pressure.value = p_hat
+        if self.tension is not None:
+            self.tension.value = factor * rim_tension_ratio(self.scene)
+            return
+        state = radial.nonlinear_inflation(p_hat, self.scene.outer_ratio, self.scene.material.poisson_ratio, n=2001)
+        self.hoop.interpolate(lambda x: np.interp(np.linalg.norm(x, axis=0), state.Y, state.nominal_hoop))
+        self.pole_displacement.value = state.inner_displacement
+
+    def ramp(self, log: Log, on_step) -> list[Step]:
+        """Step the loads to the scene's values (raises LoadSteppingError if it cannot)."""
+        def report(step: Step) -> None:
+            inflation.log_step(log, step)
+            on_step(step)
+
+        self.steps = step_load(self.solver, self.set_load, steps=self.scene.study.load_steps,
+                               max_cutbacks=self.scene.study.max_cutbacks, on_step=report,
+                               hint="a thin open shell under a large rim tension may fold near the rim; refine it there (geometry.rim_refinement)")
+        return self.steps
+
+
+def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
+    """Mesh, discretise and compile the open-angle problem of ``scene``."""
+    start = time.perf_counter()
+    shell = mesh_scene(scene, comm)
+    mesh_seconds = time.perf_counter() - start
+    inflation.log_mesh(log, shell, mesh_seconds)
+    disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
+    supported = scene.load.support == "pole-patch"
+    pole = compat.constant(shell.mesh, 0.0)
+    bc, support_dofs = axial_support(disc, scene.geometry.support_angle if supported else 0.0, pole)
+    disc.bcs.append(bc)
+    traction = scene.load.rim_mode == "traction"
+    tension = compat.constant(shell.mesh, 0.0) if traction else None
+    hoop = None if traction else compat.function(compat.scalar_space(shell.mesh, "Lagrange", disc.degree), "rim_nominal_hoop")
+    timings = Timings()
+    problem = OpenShellProblem(scene, disc, NeoHookean(scene.material.beta), compat.constant(shell.mesh, 0.0),
+                               tension, hoop, support_dofs, pole, None, timings, mesh_seconds)
+    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs,
+                                  inflation.newton_settings(scene), timings)
+    what = f"u_z = 0 on the support patch Theta <= {scene.geometry.support_angle:.3g}" if supported else (
+        "u_z of the north pole held at " + ("0" if traction else "its full-shell value") + " (gauge)")
+    log(f"P{disc.degree}: {disc.dofs} dofs, {what}, {comm.size} rank(s), "
+        f"forms compiled in {timings.compile:.1f} s")
+    return problem
+
+
+class OpenShellMeasures:
+    """Surface means of the radial displacement, the mean rim polar angle, and the support's reaction."""
+
+    def __init__(self, problem: OpenShellProblem):
+        disc = problem.disc
+        self._disc = disc
+        ctx = disc.ctx
+        X = ufl.SpatialCoordinate(disc.shell.mesh)
+        x = X + ctx.u
+        radial_u = ufl.sqrt(ufl.dot(x, x)) - ufl.sqrt(ufl.dot(X, X))
+        one = compat.constant(disc.shell.mesh, 1.0)
+        self._forms = {}
+        for face in ("inner", "outer"):
+            self._forms[f"{face}_radial_displacement"] = (radial_u * ctx.ds_group(face), one * ctx.ds_group(face))
+        self._forms["rim_polar_angle"] = (polar_angle(x) * ctx.ds_group("rim"), one * ctx.ds_group("rim"))
+        self._compiled = {key: (compat.compile_form(a), self._scalar(compat.compile_form(b))) for key, (a, b) in self._forms.items()}
+        self._residual = compat.compile_form(residual(problem.terms, ctx))
+        self._support_dofs = problem.support_dofs
+
+    def _scalar(self, form) -> float:
+        return compat.assemble_scalar(form, self._disc.comm)
+
+    def evaluate(self) -> dict:
+        """Means (units of R_I, rad) and the support's axial reaction on the whole shell (units of mu R_I^2)."""
+        values = {key: self._scalar(form) / area for key, (form, area) in self._compiled.items()}
+        b = compat.assemble_vector(self._residual)
+        owned = self._support_dofs[self._support_dofs < b.getLocalSize()]
+        with b.localForm() as local:
+            reaction = float(np.sum(local.array[owned]))
+        values["support_reaction"] = self._disc.sector_copies * self._disc.comm.allreduce(reaction)
+        return values
+
+
+def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) -> dict:
+    """Max relative difference of the radial displacement from the full-shell (1D) inflation, over all nodes.
+
+    The open shell's answer is defined up to the axial translation (fixed by the
+    gauge); it is removed first as its least-squares value over the volume,
+    c = int (u - u_1D) . e_z dV / V, and reported.
+    """
+    disc = problem.disc
+    comm = disc.comm
+    reference = compat.function(disc.V, "full_shell_displacement")
+
+    def radial_field(x: np.ndarray) -> np.ndarray:
+        R = np.linalg.norm(x, axis=0)
+        return x * (np.interp(R, state.Y, state.y) / R - 1.0)
+
+    reference.interpolate(radial_field)
+    volume = compat.assemble_scalar(compat.compile_form(compat.constant(disc.shell.mesh, 1.0) * disc.ctx.dx), comm)
+    c = compat.assemble_scalar(compat.compile_form((disc.u[2] - reference[2]) * disc.ctx.dx), comm) / volume
+    owned = disc.V.dofmap.index_map.size_local
+    X = disc.V.tabulate_dof_coordinates()[:owned]
+    u = disc.u.x.array.reshape(-1, 3)[:owned] - np.array([0.0, 0.0, c])
+    R = np.linalg.norm(X, axis=1)
+    u_r = np.linalg.norm(X + u, axis=1) - R
+    u_r_1d = np.interp(R, state.Y, state.y) - R
+    worst = comm.allreduce(float(np.max(np.abs(u_r - u_r_1d) / np.abs(u_r_1d), initial=0.0)), op=MPI.MAX)
+    return {"max_radial_displacement": worst, "axial_translation": c}
+
+
+def write_meridian(out: RunOutput, table: np.ndarray) -> str:
+    """The meridian table as CSV (rank 0), atomically."""
+    lines = [",".join(COLUMNS)] + [",".join(f"{v:.10g}" for v in row) for row in table]
+    write_atomic(out.path("meridian.csv"), "\n".join(lines) + "\n")
+    return "meridian.csv"
+
+
+def run(scene: Scene, out: RunOutput) -> dict:
+    """The open-angle study; returns its part of summary.json."""
+    comm, log = out.comm, out.log
+    resultant = axial_resultant(scene)
+    equilibrated = scene.load.rim_mode == "self-equilibrated"
+    log(f"axial resultant of the declared loads (closed form, whole shell): {resultant['total']:.4g} mu R_I^2 "
+        f"(rim {resultant['rim']:.4g}, inner pressure {resultant['inner_pressure']:.4g})")
+    problem = setup(scene, comm, log)
+    measures = OpenShellMeasures(problem)
+    history = out.history()
+
+    def record(step: Step) -> None:
+        history.append({"step": len(history.rows) + 1, "load_factor": step.load_factor,
+                        "pressure_ratio": step.load_factor * scene.pressure_ratio,
+                        "rim_tension_ratio": step.load_factor * rim_tension_ratio(scene) if not equilibrated else 0.0,
+                        **measures.evaluate(), "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
+
+    problem.ramp(log, record)
+    final = history.rows[-1]
+    theta_op = scene.geometry.rim_angle
+    results = {
+        "rim_angle": theta_op,
+        "opening_angle": math.pi - theta_op,
+        "pressure_ratio": scene.pressure_ratio,
+        "rim_tension_ratio": rim_tension_ratio(scene) if not equilibrated else None,
+        "inner_radial_displacement": final["inner_radial_displacement"],
+        "outer_radial_displacement": final["outer_radial_displacement"],
+        "rim_polar_angle": final["rim_polar_angle"],
+        "rim_angle_change": final["rim_polar_angle"] - theta_op,
+        "support_reaction": final["support_reaction"],
+        "support_reaction_n": final["support_reaction"] * scene.material.shear_modulus * scene.geometry.inner_radius ** 2,
+    }
+    reference = {"axial_resultant": resultant}
+    error = {"support_reaction": abs(results["support_reaction"] + resultant["total"]) /
+             max(abs(resultant["rim"]), abs(resultant["inner_pressure"]))}
+    log(f"rim polar angle {results['rim_polar_angle']:.6g} (reference {theta_op:.6g}, change {results['rim_angle_change']:+.4g} rad); "
+        f"support reaction {results['support_reaction']:.4g} mu R_I^2 against minus the closed-form resultant "
+        f"{-resultant['total']:.4g} (difference {error['support_reaction']:.2e} of the loads)")
+    state = None
+    if equilibrated:
+        state = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio, n=2001)
+        reference["full_shell"] = {"inner_radial_displacement": state.inner_displacement,
+                                   "outer_radial_displacement": state.outer_displacement}
+        difference = full_shell_difference(problem, state)
+        results["axial_translation"] = difference.pop("axial_translation")
+        error["full_shell"] = difference
+        log(f"full-shell inflation (1D, {state.inner_displacement:.6g} inner): max relative difference of the radial "
+            f"displacement {difference['max_radial_displacement']:.2e} (axial translation {results['axial_translation']:.3g} removed)")
+    files = []
+    if scene.output.fields or scene.output.plots:
+        writer = OpenShellFields(problem.disc, problem.material, out.directory)
+        functions = writer.functions()
+        table = writer.meridian(functions)
+        if comm.rank == 0:
+            files.append(write_meridian(out, table))
+    if scene.output.fields:
+        files += writer.write(0.0, functions)
+    if scene.output.plots and comm.rank == 0:
+        files += plots.open_angle_plots(out.directory, scene, table, state)
+    return study_summary(problem, results, reference, error, files)
