@@ -635,6 +635,8 @@ def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
 
 
 def _toml_value(value: Any) -> str:
+    if isinstance(value, (list, tuple)):  # on one line, for a table cell
+        return "[" + ", ".join(map(_toml_value, value)) + "]"
     return tomli_w.dumps({"v": value}).partition("=")[2].strip()
 
 
