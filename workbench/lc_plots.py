@@ -20,12 +20,8 @@ def rayleigh_plesset_plots(directory: Path, p: lc_shell.LCShell, forced, free: l
         ax.plot(forced.t * 1e6, (forced.r1 - r0) * 1e9, "-", color="tab:blue", lw=1.5, label="nonlinear (4.44), PETSc TSROSW")
         ax.plot(t * 1e6, r0 * lc_shell.linear_response(p, t) * 1e9, "--", color="tab:red", lw=1.2,
                 label="linear (4.49), closed form")
-        ax.set_xlabel("t (us)")
-        ax.set_ylabel("R_1 - R_o1 (nm)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.set_title(f"{p.equation} equation: P_A = {p.amplitude / 1e3:.4g} kPa, f = {p.frequency / 1e6:.4g} MHz, "
-                     f"f_0 = {lc_shell.natural_frequency(p) / 1e6:.4g} MHz (Fig 4.2)", fontsize=9)
+        _finish(ax, "t (us)", "R_1 - R_o1 (nm)", f"{p.equation} equation: P_A = {p.amplitude / 1e3:.4g} kPa, "
+                f"f = {p.frequency / 1e6:.4g} MHz, f_0 = {lc_shell.natural_frequency(p) / 1e6:.4g} MHz (Fig 4.2)")
         names.append(_save(fig, directory / "lc_forced.png"))
     fig, ax = plt.subplots(figsize=(9, 4.5))
     x = decay.r1 / r0 - 1.0
@@ -36,12 +32,8 @@ def rayleigh_plesset_plots(directory: Path, p: lc_shell.LCShell, forced, free: l
     ax.plot(decay.t * 1e6, envelope, ":", color="k", lw=1,
             label=f"fit: f = {fit['angular_frequency'] / 2e6 / np.pi:.5g} MHz, decay {fit['decay_rate']:.4g} 1/s")
     ax.plot(decay.t * 1e6, -envelope, ":", color="k", lw=1)
-    ax.set_xlabel("t (us)")
-    ax.set_ylabel("R_1 / R_o1 - 1")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"free decay, {p.equation} equation: linear f_d = {lc_shell.damped_angular_frequency(p) / 2e6 / np.pi:.5g} MHz, "
-                 f"gamma_d = {lc_shell.damping_coefficient(p):.4g} 1/s", fontsize=9)
+    _finish(ax, "t (us)", "R_1 / R_o1 - 1", f"free decay, {p.equation} equation: linear f_d = "
+            f"{lc_shell.damped_angular_frequency(p) / 2e6 / np.pi:.5g} MHz, gamma_d = {lc_shell.damping_coefficient(p):.4g} 1/s")
     names.append(_save(fig, directory / "lc_free_decay.png"))
     return names
 
@@ -54,9 +46,13 @@ def trend_plot(path: Path, x: np.ndarray, curves: dict[str, np.ndarray], xlabel:
         ax.plot(x, y, style, lw=1.5, label=label)
     if base is not None:
         ax.axvline(base, color="grey", lw=0.8, ls=":", label="Fig 4.2 set")
+    _finish(ax, xlabel, ylabel, title)
+    return _save(fig, path)
+
+
+def _finish(ax, xlabel: str, ylabel: str, title: str) -> None:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
-    return _save(fig, path)
