@@ -242,3 +242,33 @@ def test_trends_scene_writes_figures_4_3_to_4_7(tmp_path):
     thin = dataclasses.replace(fig42(), inner_radius=1e-6 - 1e-13)
     assert lc_shell.relaxation_time(thin) == pytest.approx(1000 * thin.inner_radius**2 / 2e-3, rel=1e-3)
     assert json.loads((out / "summary.json").read_text())["converged"] is True
+
+
+def test_damped_cosine_fit_recovers_known_values():
+    """The free-decay fit must recover the frequency and decay rate of an exact damped cosine sampled at
+    uneven (adaptive-step-like) times to 1e-8, from a start guess made from the data alone."""
+    from workbench.signals import damped_oscillation_fit
+
+    t = np.sort(np.random.default_rng(1).uniform(0.0, 12.0, 3000))
+    fit = damped_oscillation_fit(t, 1e-3 * np.exp(-0.3 * t) * np.cos(5.0 * t + 0.2))
+    assert fit["angular_frequency"] == pytest.approx(5.0, rel=1e-8)
+    assert fit["decay_rate"] == pytest.approx(0.3, rel=1e-8)
+
+
+def test_without_surface_tension_and_ultrasound(tmp_path):
+    """[surface_tension] and [ultrasound] are optional: absent, the tensions are zero and only the free decay
+    runs (its range gives max/min radius); f_0 is the closed form with gamma = 0 and the fit agrees with it."""
+    text = SCENE.read_text()
+    for table in ("[surface_tension]\ninner = 0.072             # N/m; gamma_1\nouter = 0.072             # N/m; gamma_2\n",
+                  "[ultrasound]\namplitude = 1e5           # Pa; P_A = 100 kPa\nfrequency = 5e6           # Hz; f = 5 MHz\n"):
+        assert table in text
+        text = text.replace(table, "")
+    scene = tmp_path / "bare.toml"
+    scene.write_text(text)
+    summary = run_in_process(tmp_path, [], scene)
+    r = summary["results"]
+    p = fig42(inner_tension=0.0, outer_tension=0.0, amplitude=0.0, frequency=0.0)
+    assert summary["effects_active"] == ["ambient", "gas", "liquid"]
+    assert r["natural_frequency_hz"] == pytest.approx(lc_shell.natural_frequency(p), rel=1e-12)
+    assert abs(r["nonlinear_small_amplitude_frequency_hz"] / r["damped_frequency_hz"] - 1) < 5e-4
+    assert r["max_radius"] == pytest.approx(0.996e-6 * 1.001, rel=1e-9) and "forced_steps" not in r
