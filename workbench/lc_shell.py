@@ -45,6 +45,9 @@ import numpy as np
 
 EQUATIONS = ("thesis", "corrected")
 
+#: A radius, velocity or time: a float, a complex (complex-step differentiation) or an array of them.
+Value = float | complex | np.ndarray
+
 
 @dataclasses.dataclass(frozen=True)
 class LCShell:
@@ -93,12 +96,12 @@ class LCShell:
         return 2.0 * math.pi * self.frequency
 
 
-def outer_radius(p: LCShell, r1):
+def outer_radius(p: LCShell, r1: Value) -> Value:
     """R_2 from R_1 by shell incompressibility (4.14), m (real or complex R_1)."""
     return (r1**3 + p.outer_radius**3 - p.inner_radius**3) ** (1.0 / 3.0)
 
 
-def splay_pressure(p: LCShell, r1, r2):
+def splay_pressure(p: LCShell, r1: Value, r2: Value) -> Value:
     """s_K 4 K_1 (1/R_1^2 - 1/R_2^2), Pa: the splay stress across the shell, positive outward."""
     return p.splay_sign * 4.0 * p.splay_constant * (1.0 / r1**2 - 1.0 / r2**2)
 
@@ -110,17 +113,17 @@ def equilibrium_gas_pressure(p: LCShell) -> float:
             - splay_pressure(p, a, b))
 
 
-def gas_pressure(p: LCShell, r1):
+def gas_pressure(p: LCShell, r1: Value) -> Value:
     """Polytropic gas pressure (A.15) at inner radius R_1, Pa."""
     return equilibrium_gas_pressure(p) * (p.inner_radius / r1) ** (3.0 * p.polytropic_index)
 
 
-def forcing(p: LCShell, t):
+def forcing(p: LCShell, t: Value) -> Value:
     """P_A sin(omega t), Pa."""
     return p.amplitude * np.sin(p.angular_frequency * t)
 
 
-def acceleration(p: LCShell, t, r1, v1):
+def acceleration(p: LCShell, t: Value, r1: Value, v1: Value) -> Value:
     """R_1'' in m/s^2 from (4.44) at time t, inner radius R_1 (m), velocity R_1' (m/s); complex-step safe."""
     r2 = outer_radius(p, r1)
     v2 = r1**2 * v1 / r2**2
@@ -133,12 +136,12 @@ def acceleration(p: LCShell, t, r1, v1):
     return (stress / p.shell_density - convective) / (r1 * (1.0 - b * r1 / r2))
 
 
-def rhs(p: LCShell, t, y):
+def rhs(p: LCShell, t: float, y: np.ndarray) -> np.ndarray:
     """d/dt (R_1, R_1') = (R_1', R_1''): the first-order form of (4.44)."""
     return np.array([y[1], acceleration(p, t, y[0], y[1])])
 
 
-def rhs_jacobian(p: LCShell, t, y) -> np.ndarray:
+def rhs_jacobian(p: LCShell, t: float, y: np.ndarray) -> np.ndarray:
     """d rhs / d (R_1, R_1') by complex-step differentiation (exact to rounding, no subtraction)."""
     y = np.asarray(y, dtype=float)
     jac = np.zeros((2, 2))
@@ -222,7 +225,7 @@ def linear_response(p: LCShell, t: np.ndarray, x0: float = 0.0, v0: float = 0.0)
     return particular + np.exp(-gamma * t) * (c * np.cos(wd * t) + d * np.sin(wd * t))
 
 
-def energy(p: LCShell, r1, v1):
+def energy(p: LCShell, r1: Value, v1: Value) -> Value:
     """The physical energy, J: kinetic + gas + surface + splay + ambient work.
 
     T = 2 pi R_1^4 R_1'^2 (rho_S (1/R_1 - 1/R_2) + rho_L/R_2) for v = R_1^2 R_1'/r^2;
