@@ -11,7 +11,11 @@ The shell is built as two conforming latitude bands split at Theta =
 support_angle, so the circle bounding the polar support patch of the inner
 face (``workbench/discretisation.py``) is made of mesh edges, and the north
 pole is a mesh vertex. The in-plane size is graded from h / rim_refinement
-on the rim to h at ``GRADING_DISTANCE`` from it.
+on the rim to h at ``GRADING_DISTANCE`` from it. Gmsh's optimiser is run on
+more cells than by default (``OPTIMIZE_THRESHOLD``): a shell one element thick
+otherwise keeps an occasional sliver with all four vertices on one sphere,
+whose curved facets get wrong normals (3 % off in the pressure resultant);
+a mesh that still has one is refused.
 """
 
 from __future__ import annotations
@@ -22,10 +26,13 @@ import gmsh
 from mpi4py import MPI
 
 from geometry.shell import GROUPS, ShellMesh, default_mesh_size, mesh_model, name_groups
+from workbench.failures import StudyFailure
 
 SECTOR = "open-quarter"
 #: Distance (units of R_I) from the rim over which the element size grows back to h.
 GRADING_DISTANCE = 0.3
+#: Gmsh Mesh.OptimizeThreshold: cells below this quality are optimised (gmsh's default is 0.3).
+OPTIMIZE_THRESHOLD = 0.5
 
 
 def build_open_shell(
@@ -49,8 +56,13 @@ def build_open_shell(
         _build_bands(outer_ratio, rim_angle, support_angle)
         name_groups(outer_ratio, planes="xy", other="rim")
         _grade_toward_rim(h, h / rim_refinement)
+        gmsh.option.setNumber("Mesh.OptimizeThreshold", OPTIMIZE_THRESHOLD)
 
-    return mesh_model(comm, build, outer_ratio, SECTOR, h, geometric_order)
+    shell = mesh_model(comm, build, outer_ratio, SECTOR, h, geometric_order)
+    if shell.report.cells_on_one_face:
+        raise StudyFailure(f"the open-shell mesh has {shell.report.cells_on_one_face} sliver cell(s) with all vertices on one "
+                           f"face, whose normals are wrong; change geometry.mesh_size slightly (now {h:.4g} R_I)")
+    return shell
 
 
 def _build_bands(outer_ratio: float, rim_angle: float, support_angle: float) -> None:

@@ -43,6 +43,7 @@ class MeshReport:
     min_quality: float  # 12 (3V)^(2/3) / sum(l^2): 1 for a regular tetrahedron
     mean_quality: float
     elements_through_thickness: float  # thickness / median radial extent of a cell
+    cells_on_one_face: int  # slivers with all four vertices on the inner or on the outer sphere (wrong face normals)
     mesh_size: float  # target edge length, in units of R_I
     geometric_order: int
     sector: str
@@ -197,12 +198,15 @@ def _report(outer_ratio: float, h: float, order: int, sector: str) -> MeshReport
     quality = 12 * (3 * volume) ** (2 / 3) / sum_l2
     radii = np.linalg.norm(p, axis=2)
     radial_extent = radii.max(axis=1) - radii.min(axis=1)
+    tol = 1e-7 * outer_ratio
+    on_one_face = np.all(np.abs(radii - 1.0) < tol, axis=1) | np.all(np.abs(radii - outer_ratio) < tol, axis=1)
     return MeshReport(
         cells=len(vertices),
         nodes=len(node_tags),
         min_quality=float(quality.min()),
         mean_quality=float(quality.mean()),
         elements_through_thickness=float((outer_ratio - 1.0) / np.median(radial_extent)),
+        cells_on_one_face=int(np.count_nonzero(on_one_face)),
         mesh_size=h,
         geometric_order=order,
         sector=sector,

@@ -1,0 +1,115 @@
+"""The open-angle study (thesis ch. 3): refusal without support, self-equilibrated rim, support reaction, MPI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
+from workbench.references import radial
+from workbench.scene import load_scene
+from workbench.studies import open_angle
+
+TRACTION = REPO / "runs" / "open_angle.toml"
+EQUILIBRATED = REPO / "runs" / "open_angle_equilibrated.toml"
+COARSE = ["geometry.mesh_size=1e-7", "study.load_steps=3"]
+
+
+def test_rim_traction_without_support_is_refused(tmp_path):
+    """A rim tension alone pulls the shell along -z: with load.support = none no static solution exists.
+
+    The run must stop with exit 2 and the explanation naming the key and the
+    remedies, before any output directory is made (no traceback, no result).
+    """
+    out = tmp_path / "out"
+    result = command(["run", str(TRACTION), "--out", str(out), "--set", "load.support=none"])
+    assert result.returncode == 2
+    assert "load.support: no static equilibrium exists" in result.stderr
+    assert "pole-patch" in result.stderr and "self-equilibrated" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_closed_form_resultant_of_the_rim_tension():
+    """F_z = -pi t (Y_O^2 - 1) sin^2 Theta_op for the rim tension; the self-equilibrated rim balances the pressure.
+
+    The self-equilibrated value comes from integrating the 1D nominal hoop
+    stress over the cut, so a wrong P_t (e.g. the Cauchy stress instead of the
+    nominal one) leaves a resultant of order p y(1)^2 - p, here 12 % of the load.
+    """
+    scene = load_scene(TRACTION)
+    resultant = open_angle.axial_resultant(scene)
+    assert resultant["rim"] == pytest.approx(-math.pi * 0.01 * (1.02 ** 2 - 1) * 0.75, rel=1e-12)
+    assert open_angle.needs_support(resultant)
+    equilibrated = open_angle.axial_resultant(load_scene(EQUILIBRATED))
+    assert abs(equilibrated["total"]) < 1e-6 * equilibrated["inner_pressure"]
+    assert not open_angle.needs_support(equilibrated)
+
+
+@pytest.mark.parametrize("rim_angle", [2 * math.pi / 3, math.pi / 3])
+def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_angle):
+    """Acceptance: the open shell with the removed cap's traction reproduces the full-shell inflation (< 0.5 %).
+
+    The reference is the nonlinear spherically symmetric full-shell solution
+    (2.98)-(2.100) at p/mu = 0.01 (which the 3D octant matches to 7e-6).
+    Measured at this coarse mesh: 6.4e-4 (2 pi/3) and 7.1e-4 (pi/3). The gauge
+    at the north pole must carry no load, and the rim must stay at Theta_op.
+    """
+    summary = run_in_process(tmp_path, COARSE + [f"geometry.rim_angle={rim_angle!r}"], EQUILIBRATED)
+    assert summary["converged"] is True
+    assert summary["error"]["full_shell"]["max_radial_displacement"] < 2e-3
+    results = summary["results"]
+    load = summary["reference"]["axial_resultant"]["inner_pressure"]
+    assert abs(results["support_reaction"]) < 1e-4 * load  # measured 6e-6
+    assert abs(results["axial_translation"]) < 1e-3 * results["inner_radial_displacement"]
+    assert abs(results["rim_angle_change"]) < 1e-4
+    assert results["inner_radial_displacement"] == pytest.approx(summary["reference"]["full_shell"]["inner_radial_displacement"], rel=1e-3)
+
+
+def test_meridian_in_thesis_variables(tmp_path):
+    """meridian.csv of the self-equilibrated shell: theta = Theta, tau_rth = 0, tau_thth = tau_phph = the 1D hoop stress.
+
+    This checks the spherical basis and the stress components written for the
+    thesis's variables (a swapped e_theta / e_phi or a reference instead of
+    current basis would break the equalities at p/mu = 0.01, a 6 % strain).
+    """
+    run_in_process(tmp_path, COARSE + ["output.fields=true", "output.plots=true"], EQUILIBRATED)
+    out = tmp_path / "out"
+    table = np.genfromtxt(out / "meridian.csv", delimiter=",", names=True)
+    assert (out / "fields.xdmf").exists() and (out / "open_angle_meridian.png").exists()
+    assert table.size > 50 and table["Theta"].max() == pytest.approx(2 * math.pi / 3, abs=1e-9)
+    scene = load_scene(EQUILIBRATED)
+    state = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
+    hoop = np.interp(table["R"], state.Y, state.tau_tt)
+    assert np.max(np.abs(table["theta"] - table["Theta"])) < 2e-4
+    assert np.max(np.abs(table["r"] - np.interp(table["R"], state.Y, state.y))) < 1e-4
+    assert np.max(np.abs(table["tau_rth"])) < 0.05 * hoop.max()
+    assert np.median(np.abs(table["tau_thth"] - hoop)) < 0.02 * hoop.max()
+    assert np.median(np.abs(table["tau_phph"] - hoop)) < 0.02 * hoop.max()
+
+
+def test_support_reaction_balances_the_rim_tension(tmp_path):
+    """The support patch's reaction equals minus the rim tension's resultant; at a small load the closed form holds.
+
+    At tau_thth = 1e-4 mu the deformed rim differs from the reference one by
+    O(1e-4), so the reaction must match -pi t (Y_O^2 - 1) sin^2 Theta_op to 1e-3.
+    """
+    summary = run_in_process(tmp_path, COARSE + ["load.rim_traction=2000.0"], TRACTION)
+    assert summary["converged"] is True
+    assert summary["error"]["support_reaction"] < 1e-3
+    assert summary["results"]["support_reaction"] > 0  # the support pushes the shell up against the rim's pull
+    assert summary["results"]["rim_angle_change"] > 0  # the pulled rim opens toward the south pole
+
+
+def test_open_angle_same_summary_under_mpi(tmp_path):
+    """Serial and mpirun -n 2 give the same self-equilibrated answer (allreduced measures, gathered meridian)."""
+    summaries = summaries_serial_and_two_ranks(tmp_path, EQUILIBRATED, [*COARSE, "output.fields=false"])
+    for key in ("inner_radial_displacement", "outer_radial_displacement", "rim_polar_angle", "axial_translation"):
+        assert summaries[2]["results"][key] == pytest.approx(summaries[1]["results"][key], rel=1e-6, abs=1e-12)
+    assert summaries[2]["error"]["full_shell"]["max_radial_displacement"] == pytest.approx(
+        summaries[1]["error"]["full_shell"]["max_radial_displacement"], rel=1e-4)
+    assert summaries[2]["ranks"] == 2
+    assert json.dumps(summaries[1]["mesh"]) == json.dumps(summaries[2]["mesh"])
