@@ -22,6 +22,11 @@ def _parser() -> argparse.ArgumentParser:
         if name == "run":
             sub.add_argument("--out", type=Path, help="output directory (default: output.directory or results/<name>)")
             sub.add_argument("--quiet", action="store_true", help="no progress on stdout (run.log still gets it)")
+            sub.add_argument("--resume", action="store_true",
+                             help="continue a killed run in --out DIR from its last checkpoint (output.checkpoint_every)")
+    sweep = commands.add_parser("sweep", help="run a parameter sweep (cases spread over the MPI ranks)")
+    sweep.add_argument("sweep", type=Path, help="sweep file (TOML): base scene(s) and values of dotted keys")
+    sweep.add_argument("--out", type=Path, help="output directory (default: results/<sweep file stem>)")
     return parser
 
 
@@ -36,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
         if comm.rank == 0:
             print(message, file=stream, flush=True)
 
+    if args.command == "sweep":
+        return _sweep(args, comm, say)
     try:
         scene = load_scene(args.scene, args.overrides)
         study = study_module(scene.study.type)
@@ -52,3 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     from workbench.runner import run_scene
 
     return run_scene(scene, study, args.out or scene.output_dir, comm, quiet=args.quiet, argv=sys.argv)
+
+
+def _sweep(args: argparse.Namespace, comm, say) -> int:
+    """``workbench sweep``: validate every case (exit 2 on bad input), then run the missing ones."""
+    from workbench.sweep import SweepError, load_sweep, run_sweep
+
+    try:
+        sweep = load_sweep(args.sweep)
+    except SweepError as error:
+        say(f"error: {error}", sys.stderr)
+        return 2
+    say(f"sweep {sweep.name}: {len(sweep.cases)} cases, {sweep.parallel} over {comm.size} rank(s)")
+    return run_sweep(sweep, args.out or Path("results") / sweep.name, comm, say)

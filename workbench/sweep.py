@@ -1,0 +1,326 @@
+"""Parameter sweeps: one base scene (or several), lists or grids of dotted-key values, many runs.
+
+A sweep file (TOML) says what to vary::
+
+    [sweep]
+    base = "modes.toml"                 # or a list; paths relative to the sweep file
+    set = ["output.fields=false"]       # overrides for every case
+    parallel = "split"                  # "split": cases spread over the ranks; "all": each case on all ranks
+    ranks_per_case = 1                  # split only: the size of each case's communicator
+
+    [grid]                              # every combination of these
+    "material.poisson_ratio" = [0.3, 0.4]
+
+    [zip]                               # these together, one value of each per case (equal lengths)
+    "material.shear_modulus" = [10e6, 20e6]
+    "load.inner_pressure" = [1e5, 2e5]
+
+``[[sweep.bases]]`` tables (``scene``, ``set``) give each base scene its own
+overrides, applied after the swept values. ``[plot]`` (optional) draws
+result columns against a swept key (see ``sweep_plot``).
+
+Every case is validated (scene, study scope, cheap physics) before any case
+runs. Each case runs through ``runner.run_scene`` into its own directory; a
+case whose summary.json exists (written atomically, last) is skipped on a
+rerun, so a killed sweep resumes; a case that fails is recorded with its
+reason and the others go on. Rank 0 gathers every case's summary into
+``sweep.csv`` and ``sweep.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import re
+import time
+import tomllib
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+from mpi4py import MPI
+
+from workbench.outputs import to_json, write_atomic
+from workbench.scene import Scene, SceneError, load_scene
+from workbench.studies import check_scope, study_module
+
+SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
+PLOT_KEYS = {"x", "x_scale", "x_label", "y_label", "y_scale", "log_x", "series", "file", "title"}
+SERIES_KEYS = {"column", "label", "scale_by", "study", "style"}
+
+
+class SweepError(ValueError):
+    """An invalid sweep file; the message names the file and the key or the case."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a sweep: its index, base scene file, swept values and the validated scene."""
+
+    index: int
+    base: Path
+    values: dict
+    scene: Scene
+    study: ModuleType
+
+    @property
+    def directory_name(self) -> str:
+        """A stable, readable directory name: index, base, then key=value of the swept keys."""
+        parts = [f"{key.rsplit('.', 1)[-1]}={_text(value)}" for key, value in self.values.items()]
+        return re.sub(r"[^A-Za-z0-9_.=+-]", "_", "_".join([f"{self.index:03d}", self.base.stem, *parts]))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed and validated sweep: its cases, parallel mode, plot specification."""
+
+    name: str
+    source: Path
+    keys: tuple[str, ...]
+    cases: tuple[Case, ...]
+    parallel: str
+    ranks_per_case: int
+    plot: dict | None
+
+
+def _text(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _override(key: str, value) -> str:
+    return f"{key}={json.dumps(value) if isinstance(value, str) else repr(value)}"
+
+
+def _need(condition: bool, source: Path, where: str, reason: str) -> None:
+    if not condition:
+        raise SweepError(f"{source}: {where}: {reason}")
+
+
+def _value_lists(table: dict, source: Path, section: str) -> dict[str, list]:
+    _need(isinstance(table, dict), source, section, "must be a table of dotted keys to lists of values")
+    for key, values in table.items():
+        _need(isinstance(values, list) and len(values) > 0, source, f"{section}.{key!r}",
+              "must be a non-empty list of values")
+    return table
+
+
+def _bases(spec: dict, source: Path) -> list[tuple[Path, list[str]]]:
+    """(scene file, its own overrides) of every base scene."""
+    if "bases" in spec:
+        _need("base" not in spec, source, "sweep.bases", "give either sweep.base or [[sweep.bases]], not both")
+        _need(isinstance(spec["bases"], list) and spec["bases"], source, "sweep.bases", "must be a non-empty array of tables")
+        bases = []
+        for i, table in enumerate(spec["bases"]):
+            _need(isinstance(table, dict) and "scene" in table and set(table) <= {"scene", "set"}, source,
+                  f"sweep.bases[{i}]", "must be a table with `scene` (a file) and optional `set` (a list of key=value)")
+            bases.append((table["scene"], table.get("set", [])))
+    else:
+        _need("base" in spec, source, "sweep", "missing sweep.base (the base scene file, relative to the sweep file)")
+        names = spec["base"] if isinstance(spec["base"], list) else [spec["base"]]
+        bases = [(name, []) for name in names]
+    checked = []
+    for name, sets in bases:
+        _need(isinstance(name, str), source, "sweep.base", f"must be a file name, got {name!r}")
+        _need(isinstance(sets, list) and all(isinstance(s, str) for s in sets), source, f"sweep.bases {name!r}.set",
+              "must be a list of key=value strings")
+        path = (source.parent / name).resolve()
+        _need(path.is_file(), source, "sweep.base", f"no scene file {path}")
+        checked.append((path, sets))
+    return checked
+
+
+def _combinations(raw: dict, source: Path) -> list[dict]:
+    """The swept values of every case: the grid's product times the zipped rows."""
+    grid = _value_lists(raw.get("grid", {}), source, "grid")
+    zipped = _value_lists(raw.get("zip", {}), source, "zip")
+    _need(bool(grid or zipped), source, "grid", "nothing to sweep: give a [grid] or a [zip] table")
+    lengths = {len(values) for values in zipped.values()}
+    _need(len(lengths) <= 1, source, "zip", f"the lists must have equal lengths, got {sorted(lengths)}")
+    overlap = set(grid) & set(zipped)
+    _need(not overlap, source, "zip", f"{', '.join(sorted(overlap))} both in [grid] and [zip]")
+    rows = [dict(zip(zipped, row)) for row in zip(*zipped.values())] or [{}]
+    product = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())]
+    return [{**g, **z} for g in product for z in rows]
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Parse the sweep file and validate every case (scene, study scope, cheap physics) before anything runs."""
+    source = Path(path)
+    try:
+        raw = tomllib.loads(source.read_text())
+    except FileNotFoundError:
+        raise SweepError(f"{source}: no such file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise SweepError(f"{source}: not valid TOML: {error}") from None
+    unknown = set(raw) - {"sweep", "grid", "zip", "plot"}
+    _need(not unknown, source, ", ".join(sorted(unknown)), "unknown table (allowed: [sweep], [grid], [zip], [plot])")
+    spec = raw.get("sweep", {})
+    _need(not (set(spec) - SWEEP_KEYS), source, "sweep", f"unknown key(s) {sorted(set(spec) - SWEEP_KEYS)}")
+    shared = spec.get("set", [])
+    _need(isinstance(shared, list) and all(isinstance(s, str) for s in shared), source, "sweep.set",
+          "must be a list of key=value strings")
+    parallel = spec.get("parallel", "split")
+    _need(parallel in ("split", "all"), source, "sweep.parallel", f"must be \"split\" or \"all\", got {parallel!r}")
+    ranks_per_case = spec.get("ranks_per_case", 1)
+    _need(isinstance(ranks_per_case, int) and ranks_per_case >= 1, source, "sweep.ranks_per_case",
+          f"must be an integer >= 1, got {ranks_per_case!r}")
+    plot = raw.get("plot")
+    if plot is not None:
+        _check_plot(plot, source)
+    combos = _combinations(raw, source)
+    cases = []
+    for base, own in _bases(spec, source):
+        for values in combos:
+            overrides = [*shared, *(_override(k, v) for k, v in values.items()), *own]
+            index = len(cases)
+            try:
+                scene = load_scene(base, overrides)
+                study = study_module(scene.study.type)
+                check_scope(scene, study)
+                study.validate(scene)
+            except (SceneError, ValueError) as error:
+                raise SweepError(f"{source}: case {index} ({base.name}, "
+                                 f"{', '.join(f'{k} = {_text(v)}' for k, v in values.items())}): {error}") from None
+            cases.append(Case(index, base, values, scene, study))
+    keys = tuple(dict.fromkeys(key for values in combos for key in values))
+    return Sweep(spec.get("name", source.stem), source, keys, tuple(cases), parallel, ranks_per_case, plot)
+
+
+def _check_plot(plot: dict, source: Path) -> None:
+    _need(isinstance(plot, dict) and "x" in plot and "series" in plot, source, "plot",
+          "needs `x` (a swept key) and [[plot.series]] tables")
+    _need(not (set(plot) - PLOT_KEYS), source, "plot", f"unknown key(s) {sorted(set(plot) - PLOT_KEYS)}")
+    for i, series in enumerate(plot["series"]):
+        _need(isinstance(series, dict) and "column" in series and not (set(series) - SERIES_KEYS), source,
+              f"plot.series[{i}]", f"needs `column`; allowed keys {sorted(SERIES_KEYS)}")
+
+
+def case_status(directory: Path) -> dict | None:
+    """The finished case's summary.json, or None if it has not finished (or was interrupted)."""
+    path = directory / "summary.json"
+    if not path.is_file():
+        return None
+    summary = json.loads(path.read_text())
+    return None if summary.get("interrupted") else summary
+
+
+def _assignment(sweep: Sweep, comm: MPI.Comm) -> tuple[MPI.Comm, list[Case]]:
+    """This rank's case communicator and its cases (round robin over the groups)."""
+    if sweep.parallel == "all" or comm.size == 1:
+        return comm, list(sweep.cases)
+    size = min(sweep.ranks_per_case, comm.size)
+    groups = comm.size // size
+    color = min(comm.rank // size, groups - 1)
+    sub = comm.Split(color, comm.rank)
+    return sub, [case for case in sweep.cases if case.index % groups == color]
+
+
+def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
+    """Run the missing cases into ``out/<case>/``, then write sweep.csv, sweep.json and the plot (rank 0).
+
+    Returns 0 when every case converged, 1 otherwise (the failures are in sweep.csv with their reasons).
+    """
+    from workbench.runner import run_scene
+
+    start = time.perf_counter()
+    out = Path(out)
+    if comm.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    comm.barrier()
+    sub, mine = _assignment(sweep, comm)
+    ran = skipped = 0
+    for case in mine:
+        directory = out / case.directory_name
+        if case_status(directory) is not None:
+            skipped += 1
+            continue
+        case_start = time.perf_counter()
+        try:
+            run_scene(case.scene, case.study, directory, sub, quiet=True, argv=["workbench", "sweep", str(sweep.source)])
+        except Exception as error:  # noqa: BLE001 - one broken case must not stop the others
+            reason = f"{type(error).__name__}: {error}".splitlines()[0]
+            if sub.rank == 0:
+                write_atomic(directory / "summary.json", to_json({
+                    "study": case.scene.study.type, "converged": False, "failure": reason,
+                    "traceback": traceback.format_exc()}))
+        ran += 1
+        if sub.rank == 0:
+            summary = case_status(directory) or {}
+            state = "ok" if summary.get("converged") else f"FAILED: {summary.get('failure', 'no summary')}"
+            print(f"  case {case.index} {case.directory_name}: {state} ({time.perf_counter() - case_start:.1f} s)",
+                  flush=True)
+    leader = sub.rank == 0  # counted once per case communicator
+    if sub is not comm:
+        sub.Free()
+    ran, skipped = comm.allreduce(ran if leader else 0), comm.allreduce(skipped if leader else 0)
+    wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    status = 0
+    if comm.rank == 0:
+        rows = [case_row(case, case_status(out / case.directory_name)) for case in sweep.cases]
+        status = 0 if all(row["converged"] for row in rows) else 1
+        write_atomic(out / "sweep.csv", rows_to_csv(rows, sweep.keys))
+        files = []
+        if sweep.plot is not None:
+            from workbench.sweep_plot import sweep_plot
+
+            files.append(sweep_plot(out, sweep.plot, rows))
+        write_atomic(out / "sweep.json", to_json({
+            "sweep": sweep.name, "source": str(sweep.source), "ranks": comm.size, "parallel": sweep.parallel,
+            "ranks_per_case": sweep.ranks_per_case if sweep.parallel == "split" else comm.size,
+            "cases": len(sweep.cases), "ran": ran, "skipped": skipped,
+            "failed": [row["case"] for row in rows if not row["converged"]],
+            "wall_time_s": wall, "files": ["sweep.csv", *files]}))
+        say(f"sweep {sweep.name}: {len(sweep.cases)} cases ({ran} run, {skipped} already done), "
+            f"{sum(not row['converged'] for row in rows)} failed, {wall:.1f} s on {comm.size} rank(s); "
+            f"{out / 'sweep.csv'}")
+    return comm.bcast(status, root=0)
+
+
+def case_row(case: Case, summary: dict | None) -> dict:
+    """One sweep.csv row: case, base, swept values, status, then the summary's scalar results and references."""
+    summary = summary or {"converged": False, "failure": "not run (killed before it finished?)"}
+    row = {"case": case.index, "directory": case.directory_name, "base": case.base.name,
+           "study": case.scene.study.type, **case.values, "converged": bool(summary.get("converged")),
+           "failure": summary.get("failure", ""),
+           "time_scale_s": case.scene.time_scale, "wall_time_s": summary.get("wall_time_s")}
+    for key, value in summary.get("results", {}).items():
+        if isinstance(value, (int, float, bool)) or value is None:
+            row[key] = value
+    for group in ("reference", "error"):
+        for source, table in summary.get(group, {}).items():
+            for key, value in table.items():
+                if isinstance(value, (int, float)) or value is None:
+                    row[f"{group}.{source}.{key}"] = value
+    return row
+
+
+def rows_to_csv(rows: list[dict], keys: tuple[str, ...]) -> str:
+    """CSV text: the fixed columns and swept keys first, then every result column any row has."""
+    first = ["case", "directory", "base", "study", *keys, "converged", "failure", "time_scale_s", "wall_time_s"]
+    columns = first + sorted({key for row in rows for key in row} - set(first),
+                             key=lambda k: (k.startswith(("reference.", "error.")), k))
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=columns, restval="")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if v is None else f"{v:.12g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return text.getvalue()
+
+
+def read_csv(path: Path) -> list[dict]:
+    """sweep.csv back as rows of numbers (empty cells None, text kept)."""
+    def number(text: str):
+        if text == "":
+            return None
+        if text in ("True", "False"):
+            return text == "True"
+        try:
+            return float(text)
+        except ValueError:
+            return text
+
+    with open(path, newline="") as handle:
+        return [{k: number(v) for k, v in row.items()} for row in csv.DictReader(handle)]
