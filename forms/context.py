@@ -48,3 +48,8 @@ def residual(terms: Iterable[Term], ctx: FormContext) -> ufl.Form:
     if not forms:
         raise ValueError("the scene declares no term that contributes to the residual")
     return sum(forms[1:], forms[0])
+
+
+def term_names(terms: Iterable[Term]) -> list[str]:
+    """The terms' class names, with the face for the face terms (e.g. ``FollowerPressure(inner)``)."""
+    return [type(t).__name__ + (f"({t.group})" if hasattr(t, "group") else "") for t in terms]

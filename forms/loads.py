@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import ufl
 
 from forms.context import FormContext
+from forms.volume import unit_pressure_load
 
 
 @dataclass(frozen=True)
@@ -22,6 +23,4 @@ class FollowerPressure:
     pressure: object  # dolfinx.fem.Constant
 
     def residual(self, ctx: FormContext) -> ufl.Form:
-        F = ctx.F
-        nominal_normal = ufl.det(F) * ufl.inv(F).T * ctx.N
-        return self.pressure * ufl.dot(nominal_normal, ctx.v) * ctx.ds_group(self.group)
+        return self.pressure * unit_pressure_load(ctx, self.group)

@@ -256,6 +256,6 @@ def test_study_refuses_undeclared_scope():
     """A 3D study refuses an effect it does not simulate rather than ignore it."""
     from workbench.studies import check_scope, study_module
 
-    scene = scene_from_dict(copy.deepcopy(VALID) | {"ambient": {"pressure": 101325.0}})
-    with pytest.raises(ValueError, match=r"\[ambient\]: study 'inflation' does not simulate"):
+    scene = scene_from_dict(copy.deepcopy(VALID) | {"liquid": {"density": 1000.0}})
+    with pytest.raises(ValueError, match=r"\[liquid\]: study 'inflation' does not simulate"):
         check_scope(scene, study_module("inflation"))

@@ -14,6 +14,7 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
+from workbench.coupling import LowRankOperator
 from workbench.failures import StudyFailure
 
 
@@ -49,12 +50,24 @@ class Eigenpair:
 
 
 def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, symmetric: bool,
-                       tol: float = 1e-10) -> list[Eigenpair]:
-    """The ``count`` eigenpairs with omega^2 nearest ``target`` (> 0), sorted by omega^2."""
+                       tol: float = 1e-10, low_rank_K: list = (), low_rank_M: list = ()) -> list[Eigenpair]:
+    """The ``count`` eigenpairs with omega^2 nearest ``target`` (> 0), sorted by omega^2.
+
+    ``low_rank_K``/``low_rank_M``: (c, b) pairs of rank-one parts c b b^T of the
+    stiffness and mass (gas, liquid added mass; workbench.coupling). With any,
+    the operators are shell matrices and each shift-invert solve is GMRES
+    preconditioned by the LU factorisation of the sparse K - sigma M.
+    """
     if not target > 0:
         raise ValueError(f"the shift-invert target omega^2 must be positive, got {target}")
     eps = SLEPc.EPS().create(K.getComm())
-    eps.setOperators(K, M)
+    low_rank = bool(low_rank_K or low_rank_M)
+    if low_rank:
+        operators = [LowRankOperator(A) for A in (K, M)]
+        operators[0].pairs, operators[1].pairs = list(low_rank_K), list(low_rank_M)
+        eps.setOperators(*(op.as_matrix() for op in operators))
+    else:
+        eps.setOperators(K, M)
     eps.setProblemType(SLEPc.EPS.ProblemType.GHEP if symmetric else SLEPc.EPS.ProblemType.GNHEP)
     eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
     eps.setDimensions(count, max(2 * count + 10, 40))
@@ -65,6 +78,13 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     st.setType(SLEPc.ST.Type.SINVERT)
     st.setShift(target)
     _direct(st.getKSP(), "lu")
+    if low_rank:
+        shifted = K.duplicate(copy=True)
+        shifted.axpy(-target, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        st.setMatMode(SLEPc.ST.MatMode.SHELL)
+        st.setPreconditionerMat(shifted)
+        st.getKSP().setType("gmres")
+        st.getKSP().setTolerances(rtol=1e-13, atol=0.0, max_it=50)
     eps.solve()
     converged = eps.getConverged()
     if converged < count:
@@ -80,7 +100,7 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     return sorted(pairs[:count], key=lambda pair: pair.omega_squared)
 
 
-def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = False) -> int:
+def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = False, low_rank_K: list = ()) -> int:
     """Number of eigenvalues omega^2 < sigma, from the inertia of K - sigma M (Sylvester's law).
 
     Uses a MUMPS LDL^T factorisation of a symmetric matrix: with
@@ -88,6 +108,12 @@ def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = Fal
     of a uniform follower pressure on a closed surface is symmetric, so only
     discretisation-level asymmetry is dropped). Dirichlet rows (1 in K, 0 in
     M) are positive and not counted.
+
+    Rank-one parts c b b^T of K (``low_rank_K``) are counted exactly without
+    forming them: adding one changes the number of negative eigenvalues by
+    one (down for c > 0, up for c < 0) exactly when 1 + c b^T A^-1 b < 0
+    (matrix determinant lemma), A^-1 applied by Sherman-Morrison on the
+    factorisation.
     """
     A = K.duplicate(copy=True)
     if symmetrize:
@@ -104,6 +130,27 @@ def count_below(K: PETSc.Mat, M: PETSc.Mat, sigma: float, symmetrize: bool = Fal
     factor.setMumpsIcntl(24, 1)
     ksp.setUp()
     negative, _, _ = pc.getFactorMatrix().getInertia()
+    negative += _rank_one_inertia_change(ksp, low_rank_K)
     ksp.destroy()
     A.destroy()
     return int(negative)
+
+
+def _rank_one_inertia_change(ksp: PETSc.KSP, pairs: list) -> int:
+    """Change of the negative count of A when the (c, b) rank-one terms are added one by one (A factored in ksp)."""
+    change = 0
+    added: list[tuple[float, PETSc.Vec, PETSc.Vec]] = []  # (c, b, A_k^-1 b) of the terms added before
+
+    def solve(rhs: PETSc.Vec) -> PETSc.Vec:  # A_k^-1 rhs, A_k = A + the terms added so far (Sherman-Morrison)
+        x = rhs.duplicate()
+        ksp.solve(rhs, x)
+        for c, b, z in added:
+            x.axpy(-c * b.dot(x) / (1.0 + c * b.dot(z)), z)
+        return x
+
+    for c, b in pairs:
+        z = solve(b)
+        if 1.0 + c * b.dot(z) < 0.0:
+            change += -1 if c > 0 else 1
+        added.append((c, b, z))
+    return change

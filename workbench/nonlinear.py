@@ -16,6 +16,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from workbench import compat
+from workbench.coupling import LowRankOperator, configure_low_rank_ksp
 
 
 def _reason_names(enum) -> dict[int, str]:
@@ -96,10 +97,18 @@ class Timings:
 
 
 class NewtonSolver:
-    """SNES Newton with line search for residual(u) = 0 under homogeneous Dirichlet bcs."""
+    """SNES Newton with line search for residual(u) = 0 under homogeneous Dirichlet bcs.
 
-    def __init__(self, residual_form: ufl.Form, u, bcs: list, settings: NewtonSettings, timings: Timings):
+    ``coupling`` (a workbench.coupling.GlobalCoupling) holds volume-coupled
+    terms: their pressures are updated before every residual, and their
+    rank-one Jacobian parts make the operator a shell matrix solved by GMRES
+    preconditioned with the direct solve of the sparse part.
+    """
+
+    def __init__(self, residual_form: ufl.Form, u, bcs: list, settings: NewtonSettings, timings: Timings,
+                 coupling=None):
         self.u = u
+        self.coupling = coupling
         self.bcs = bcs
         self.settings = settings
         self.timings = timings
@@ -119,10 +128,16 @@ class NewtonSolver:
         self.snes.setType("newtonls")
         self.snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
         self.snes.setFunction(self._assemble_residual, self._b)
-        self.snes.setJacobian(self._assemble_jacobian, self._A)
         self.snes.setMaxLinearSolveFailures(1)
-        self.snes.setFromOptions()
-        settings.linear_solver.configure(self.snes.getKSP())
+        if coupling:
+            self._operator = LowRankOperator(self._A)
+            self.snes.setJacobian(self._assemble_jacobian, self._operator.as_matrix(), self._A)
+            self.snes.setFromOptions()
+            configure_low_rank_ksp(self.snes.getKSP(), settings.linear_solver)
+        else:
+            self.snes.setJacobian(self._assemble_jacobian, self._A)
+            self.snes.setFromOptions()
+            settings.linear_solver.configure(self.snes.getKSP())
         if settings.linear_solver.needs_near_nullspace:
             self._A.setNearNullSpace(rigid_body_modes(u.function_space, self._b))
 
@@ -131,13 +146,17 @@ class NewtonSolver:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         x.copy(self.u.vector)
         self.u.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        if self.coupling:
+            self.coupling.update()
         compat.assemble_residual(b, self._residual, self._jacobian, self.bcs, x)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
 
     def _assemble_jacobian(self, snes, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
         start = time.perf_counter()
-        compat.assemble_jacobian(A, self._jacobian, self.bcs)
+        compat.assemble_jacobian(P, self._jacobian, self.bcs)
+        if self.coupling:
+            self._operator.pairs = self.coupling.rank_one()
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
 

@@ -44,29 +44,31 @@ def _save(fig, path: Path) -> str:
 
 
 def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonlinear) -> list[str]:
-    """Through-thickness profiles (Figs 2.6, 2.8, 2.9 and J) and the load curve."""
+    """Through-thickness profiles (Figs 2.6, 2.8, 2.9 and J) and, for an inner pressure alone, the load curve.
+
+    ``linear`` is None for a scene with effects: its 1D reference ``nonlinear`` carries them."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
     title = f"p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g}"
     panels = [
-        (axes[0, 0], "R", profile["r"] - profile["R"], linear.Y, nonlinear.Y, linear.y - linear.Y, nonlinear.y - nonlinear.Y,
+        (axes[0, 0], "R", profile["r"] - profile["R"], lambda s: (s.Y, s.y - s.Y),
          "reference radius R / R_I", "radial displacement (r - R) / R_I (Fig 2.6)"),
-        (axes[0, 1], "r", profile["tau_rr"], linear.y, nonlinear.y, linear.tau_rr, nonlinear.tau_rr,
-         "current radius r / R_I", "radial Cauchy stress / mu (Fig 2.8)"),
-        (axes[1, 0], "r", profile["tau_hoop"], linear.y, nonlinear.y, linear.tau_tt, nonlinear.tau_tt,
-         "current radius r / R_I", "hoop Cauchy stress / mu (Fig 2.9)"),
-        (axes[1, 1], "R", profile["J"], linear.Y, nonlinear.Y, linear.J, nonlinear.J,
-         "reference radius R / R_I", "J = det F (density ratio rho_0 / rho)"),
+        (axes[0, 1], "r", profile["tau_rr"], lambda s: (s.y, s.tau_rr), "current radius r / R_I", "radial Cauchy stress / mu (Fig 2.8)"),
+        (axes[1, 0], "r", profile["tau_hoop"], lambda s: (s.y, s.tau_tt), "current radius r / R_I", "hoop Cauchy stress / mu (Fig 2.9)"),
+        (axes[1, 1], "R", profile["J"], lambda s: (s.Y, s.J), "reference radius R / R_I", "J = det F (density ratio rho_0 / rho)"),
     ]
-    for ax, abscissa, values, x_lin, x_nl, y_lin, y_nl, xlabel, ylabel in panels:
+    for ax, abscissa, values, curve, xlabel, ylabel in panels:
         ax.plot(profile[abscissa], values, ".", ms=2, alpha=0.4, color="tab:blue", label="3D nodes")
-        ax.plot(x_nl, y_nl, "-", color="k", lw=1.5, label="1D nonlinear (2.98-2.100)")
-        ax.plot(x_lin, y_lin, "--", color="tab:red", lw=1.2, label="linear (2.117-2.119)")
+        ax.plot(*curve(nonlinear), "-", color="k", lw=1.5, label="1D nonlinear (2.98-2.100)")
+        if linear is not None:
+            ax.plot(*curve(linear), "--", color="tab:red", lw=1.2, label="linear (2.117-2.119)")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(title)
     names = [_save(fig, directory / "inflation_profiles.png")]
+    if linear is None:
+        return names
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
     p_hat = np.linspace(0, scene.pressure_ratio, 21)[1:]
@@ -192,3 +194,21 @@ def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> l
     fig.suptitle(f"open shell, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, rim mode {scene.load.rim_mode}, "
                  f"p/mu = {scene.pressure_ratio:.4g}, R_O/R_I = {scene.outer_ratio:.4g}")
     return [_save(fig, directory / "open_angle_meridian.png")]
+
+
+def rupture_plot(directory: Path, scene, history) -> list[str]:
+    """Rim polar angle and the energies against time after the release."""
+    t = history.column("time")
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    top.plot(t, np.degrees(history.column("rim_polar_angle")), label="3D, mean over the rim")
+    top.axhline(np.degrees(scene.geometry.rim_angle), color="k", ls="--", lw=1, label="reference Theta_op")
+    top.set_ylabel("rim polar angle theta (deg)")
+    top.legend()
+    for key, label in (("kinetic_energy", "kinetic"), ("strain_energy", "strain"), ("total_energy", "total")):
+        bottom.plot(t, history.column(key), label=label)
+    bottom.set_xlabel("time t / gamma")
+    bottom.set_ylabel("energy / (mu R_I^3)")
+    bottom.legend()
+    fig.suptitle(f"rupture: open shell released at t = 0, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, "
+                 f"rho_inf = {scene.study.rho_inf}")
+    return [_save(fig, directory / "rupture.png")]

@@ -180,6 +180,25 @@ def _mode_shape(omega: float, Y: np.ndarray, outer_ratio: float, beta: float) ->
     return by * spherical_jn(1, k * Y) - bj * spherical_yn(1, k * Y)
 
 
+def inner_spring_shift(outer_ratio: float, nu: float, stiffness: float) -> float:
+    """First-order change of omega_1^2 from a radial spring on the inner face (nondimensional).
+
+    A spring of ``stiffness`` per unit reference area (e.g. a gas, 3 kappa
+    P_g0 / R_I) adds stiffness u(1)^2 to the Rayleigh quotient of the
+    breathing mode u(Y), whose mass is int u^2 Y^2 dY (per steradian, density
+    1): d(omega^2) = stiffness u(1)^2 / int_1^Y_O u^2 Y^2 dY, Gauss-Legendre
+    quadrature. Exact to first order in the spring.
+    """
+    beta = _check(outer_ratio, nu)
+    omega = breathing_frequency(outer_ratio, nu)
+    x, w = np.polynomial.legendre.leggauss(64)
+    half = 0.5 * (outer_ratio - 1.0)
+    Y = 1.0 + half * (x + 1.0)
+    u = _mode_shape(omega, Y, outer_ratio, beta)
+    u1 = _mode_shape(omega, np.array([1.0]), outer_ratio, beta)[0]
+    return stiffness * u1**2 / (half * w @ (u**2 * Y**2))
+
+
 def linear_modal_inner_displacement(t: np.ndarray, outer_ratio: float, nu: float, modes: int = 400) -> np.ndarray:
     """Exact linear collapse g(1, t) per unit p_hat, by superposition of `modes` radial modes.
 

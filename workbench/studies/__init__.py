@@ -13,9 +13,11 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
+from forms.context import term_names
+
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
            "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling",
-           "open-angle": "workbench.studies.open_angle",
+           "open-angle": "workbench.studies.open_angle", "rupture": "workbench.studies.rupture",
            "rayleigh-plesset": "workbench.studies.rayleigh_plesset", "lc-trends": "workbench.studies.lc_trends"}
 
 CLOSED_SECTORS = ("octant", "full")
@@ -42,10 +44,14 @@ def check_scope(scene, study: ModuleType) -> None:
                          f"does not simulate this effect (it simulates: {supported}); remove the table or choose another study")
 
 
-def study_summary(problem, results: dict, reference: dict, error: dict, files: list[str], **seconds: float) -> dict:
-    """The part of summary.json every converged study writes; ``seconds`` adds study-specific timings."""
+def study_summary(problem, results: dict, reference: dict, error: dict, files: list[str],
+                  terms: tuple | None = None, **seconds: float) -> dict:
+    """The part of summary.json every converged study writes; ``seconds`` adds study-specific timings.
+
+    ``terms``, the form terms the study built, are listed by name under ``terms_built``."""
     return {
         "converged": True,
+        "terms_built": term_names(terms) if terms is not None else None,
         "dofs": problem.disc.dofs,
         "mesh": problem.disc.shell.report.as_dict(),
         "results": results,

@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from forms import residual
+from forms.gas import Gas
 from forms.loads import FollowerPressure
 from forms.material import NeoHookean
 from geometry.shell import build_shell
-from workbench import compat, plots
+from workbench import compat, effects, plots
+from workbench.coupling import GlobalCoupling
 from workbench.continuation import Step, step_load
 from workbench.discretisation import Discretisation, discretise
 from workbench.fields import FieldWriter
@@ -63,16 +65,22 @@ class InflationProblem:
     timings: Timings
     mesh_seconds: float
     steps: list[Step] = field(default_factory=list)
+    effects: tuple = ()  # the scene's static effect terms (workbench.effects), built once
+    coupling: GlobalCoupling | None = None  # the volume-coupled terms among them (gas)
 
     def ramp(self, log: Log, on_step: Callable[[Step], None] = lambda step: None) -> list[Step]:
         """Step the pressure to the scene's value (raises LoadSteppingError if it cannot)."""
         target = self.scene.pressure_ratio
         outer_target = self.scene.load.outer_pressure / self.scene.material.shear_modulus
 
+        effect_targets = [(constant, float(constant.value)) for constant in effects.magnitudes(self.effects)]
+
         def set_load(factor: float) -> None:
             self.pressure.value = factor * target
             if self.outer_pressure is not None:
                 self.outer_pressure.value = factor * outer_target
+            for constant, full in effect_targets:
+                constant.value = factor * full
 
         def report(step: Step) -> None:
             log_step(log, step)
@@ -91,9 +99,10 @@ class InflationProblem:
 
     @property
     def terms(self) -> tuple:
-        """The declared terms of the static residual: energy, inner pressure, outer pressure if any."""
+        """The declared terms of the static residual: energy, inner pressure, outer pressure if any, effects."""
         terms = (self.material, FollowerPressure("inner", self.pressure))
-        return terms + ((FollowerPressure("outer", self.outer_pressure),) if self.outer_pressure is not None else ())
+        terms += (FollowerPressure("outer", self.outer_pressure),) if self.outer_pressure is not None else ()
+        return terms + self.effects
 
 
 def log_step(log: Log, step: Step) -> None:
@@ -122,15 +131,19 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     pressure = compat.constant(shell.mesh, 0.0)
     outer = compat.constant(shell.mesh, 0.0) if scene.load.outer_pressure else None
     timings = Timings()
-    problem = InflationProblem(scene, disc, material, pressure, outer, None, timings, mesh_seconds)
-    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings)
+    problem = InflationProblem(scene, disc, material, pressure, outer, None, timings, mesh_seconds,
+                               effects=effects.static_terms(scene, disc))
+    coupling = GlobalCoupling(problem.terms, disc)
+    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings,
+                                  coupling=coupling or None)
+    problem.coupling = coupling
     log(f"P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
     return problem
 
 
 MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
+EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension")
 
 
 def validate(scene: Scene) -> None:
@@ -158,10 +171,35 @@ def check_below_limit(scene: Scene) -> tuple[float, float]:
     return p_max, stretch
 
 
-def references(scene: Scene) -> tuple[radial.RadialState, radial.RadialState]:
-    """The linear (2.117-2.119) and nonlinear 1D (2.98-2.100) solutions of the scene's load."""
+def references(scene: Scene) -> tuple[radial.RadialState | None, radial.RadialState]:
+    """The linear (2.117-2.119) and nonlinear 1D (2.98-2.100) solutions of the scene's load.
+
+    With effects the 1D solution carries them (gas, ambient pressure, Laplace
+    pressures) and there is no linear one (None)."""
     args = (scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
-    return radial.linear_inflation(*args), radial.nonlinear_inflation(*args)
+    if not scene.effects_active:
+        return radial.linear_inflation(*args), radial.nonlinear_inflation(*args)
+    mu, R_I = scene.material.shear_modulus, scene.geometry.inner_radius
+    tension = scene.surface_tension
+    return None, radial.bubble_equilibrium(
+        *args,
+        gas_pressure=effects.gas_pressure(scene) / mu if scene.gas else 0.0,
+        kappa=scene.gas.polytropic_index if scene.gas else 1.0,
+        ambient=scene.ambient.pressure / mu if scene.ambient else 0.0,
+        inner_tension=tension.inner / (mu * R_I) if tension else 0.0,
+        outer_tension=tension.outer / (mu * R_I) if tension else 0.0,
+    )
+
+
+def effect_results(problem: InflationProblem, scene: Scene) -> dict:
+    """The volume-coupled effects' state at the current solution: gas pressure and cavity volume, in SI."""
+    values = problem.coupling.update()
+    out = {}
+    for term in problem.coupling.terms:
+        if isinstance(term, Gas):
+            out["gas_pressure_pa"] = term.pressure_at(values["cavity_volume"]) * scene.material.shear_modulus
+            out["cavity_volume_m3"] = values["cavity_volume"] * scene.geometry.inner_radius ** 3
+    return out
 
 
 def _radial_results(state: radial.RadialState) -> dict:
@@ -177,7 +215,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     comm, log = out.comm, out.log
     p_max, limit_stretch = check_below_limit(scene)
     linear_state, nonlinear_state = references(scene)
-    refs = {"linear": _radial_results(linear_state), "radial_1d": _radial_results(nonlinear_state)}
+    refs = {"radial_1d": _radial_results(nonlinear_state)}
+    if linear_state is not None:
+        refs["linear"] = _radial_results(linear_state)
     problem = setup(scene, comm, log)
     measures = Measures(problem.disc)
     history = out.history()
@@ -210,10 +250,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "limit_pressure_ratio_1d": p_max,
         "limit_inner_stretch_1d": limit_stretch,
     }
+    if problem.coupling:
+        results.update(effect_results(problem, scene))
     errors = {name: relative_errors(results, ref) for name, ref in refs.items()}
-    log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: "
-        f"1D nonlinear {refs['radial_1d']['inner_radial_displacement']:.6g} (error {errors['radial_1d']['inner_radial_displacement']:.2e}), "
-        f"linear {refs['linear']['inner_radial_displacement']:.6g} (error {errors['linear']['inner_radial_displacement']:.2e})")
+    log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: " + ", ".join(
+        f"{name} {refs[name]['inner_radial_displacement']:.6g} (error {errors[name]['inner_radial_displacement']:.2e})" for name in refs))
     files = []
     if scene.output.fields or scene.output.plots:
         writer = FieldWriter(problem.disc, problem.material, out.directory)
@@ -224,4 +265,4 @@ def run(scene: Scene, out: RunOutput) -> dict:
         profile = plots.gather_profile(functions, comm)
         if comm.rank == 0:
             files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
-    return study_summary(problem, results, refs, errors, files)
+    return study_summary(problem, results, refs, errors, files, terms=problem.terms)

@@ -23,12 +23,14 @@ import ufl
 
 from forms import residual
 from forms.inertia import Inertia
-from workbench import compat, plots
+from workbench import compat, effects, plots
+from workbench.coupling import GlobalCoupling
 from workbench.eigen import EigenError, count_below, solve_eigenproblem
 from workbench.fields import ModeWriter
 from workbench.modeshapes import ModeClassifier, group_modes
 from workbench.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
+from workbench.references.bubble import breathing_frequency, thin_shell_frequency
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
 
@@ -36,7 +38,7 @@ BREATHING_RADIAL_PARTICIPATION = 0.9
 
 
 MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
+EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension", "liquid")
 
 
 def validate(scene: Scene) -> None:
@@ -65,6 +67,18 @@ def modal_forms(disc, terms: tuple) -> tuple:
     return compat.compile_form(stiffness), compat.compile_form(mass), bcs
 
 
+def effect_rank_one(scene: Scene, problem) -> tuple[list, list]:
+    """Rank-one parts of the modal stiffness (gas) and mass (liquid added mass) at the current state."""
+    stiffness = problem.coupling.rank_one() if problem.coupling else []
+    mass = []
+    if scene.liquid:
+        at_rest = [compat.function(problem.disc.V, name) for name in ("velocity", "acceleration")]
+        liquid = GlobalCoupling((effects.liquid_term(scene, problem.disc, *at_rest),), problem.disc)
+        liquid.update()
+        mass = liquid.rank_one(stiffness=0.0, mass=1.0)
+    return stiffness, mass
+
+
 def exact_frequency(kind: str, degree: int, omega: float, scene: Scene) -> float | None:
     """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch)."""
     ratio, nu = scene.outer_ratio, scene.material.poisson_ratio
@@ -87,17 +101,20 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """The modes study; returns its part of summary.json."""
     comm, log = out.comm, out.log
     problem = inflation.setup(scene, comm, log)
-    prestressed = bool(scene.load.inner_pressure or scene.load.outer_pressure)
+    prestressed = bool(scene.load.inner_pressure or scene.load.outer_pressure or problem.effects)
     if prestressed:
         log(f"prestress: loading to inner p/mu = {scene.pressure_ratio:.6g}, "
-            f"outer p/mu = {scene.load.outer_pressure / scene.material.shear_modulus:.6g}")
+            f"outer p/mu = {scene.load.outer_pressure / scene.material.shear_modulus:.6g}"
+            + (f", with {', '.join(scene.effects_active)}" if scene.effects_active else ""))
         problem.ramp(log)
     disc = problem.disc
     terms = problem.terms if prestressed else (problem.material,)
     stiffness, mass, bcs = modal_forms(disc, terms)
     K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
     M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
-    omega_target = target_omega(scene)
+    low_rank_K, low_rank_M = effect_rank_one(scene, problem)
+    bubble = effects.bubble_reference(scene) if scene.effects_active else None
+    omega_target = target_omega(scene) if bubble is None else breathing_frequency(bubble).real * scene.time_scale
     count = scene.study.modes
     log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
         f"({omega_target / (2 * math.pi * scene.time_scale) / 1e6:.4g} MHz)"
@@ -108,7 +125,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     targets = [omega_target] + [2 * math.pi * f * scene.time_scale for f in scene.study.extra_targets]
     pairs = []
     for omega in targets:
-        for pair in solve_eigenproblem(K, M, omega ** 2, count, symmetric=not prestressed):
+        for pair in solve_eigenproblem(K, M, omega ** 2, count, symmetric=not prestressed,
+                                       low_rank_K=low_rank_K, low_rank_M=low_rank_M):
             if all(abs(pair.omega_squared - p.omega_squared) > 1e-9 * max(abs(p.omega_squared), 1e-12) for p in pairs):
                 pairs.append(pair)
     pairs.sort(key=lambda pair: pair.omega_squared)
@@ -151,7 +169,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "mode_groups": [_with_exact(group, scene) for group in group_modes(modes)],
     }
     if prestressed:
-        unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True)
+        unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K)
         results["stable"] = unstable == 0
         results["unstable_modes"] = unstable
         log(f"stability of the loaded state: {'stable' if unstable == 0 else 'UNSTABLE'} "
@@ -163,14 +181,27 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"matrix inertia: {below - rigid} elastic modes below the breathing mode"
             + (f" (and the {rigid} rigid modes)" if rigid else ""))
     reference = {"linear": {"breathing_frequency": omega_exact, "breathing_collapse_time": math.pi / (2 * omega_exact)}}
-    if prestressed:
+    if bubble is not None:
+        omega_bubble = breathing_frequency(bubble).real * scene.time_scale
+        omega_thin = thin_shell_frequency(bubble).real * scene.time_scale
+        reference["bubble_linear"] = {"breathing_frequency": omega_bubble, "breathing_collapse_time": math.pi / (2 * omega_bubble)}
+        reference["thin_shell"] = {"breathing_frequency": omega_thin, "breathing_collapse_time": math.pi / (2 * omega_thin)}
+        error = {name: {key: abs(results[key] - ref) / ref if found else None for key, ref in reference[name].items()}
+                 for name in ("bubble_linear", "thin_shell")}
+        results["shift_from_vacuum"] = omega_b / omega_exact - 1 if found else None
+    elif prestressed:
         # det M is the stress-free shell's: about a loaded state the difference is physics, not error.
         error = {}
         results["shift_from_stress_free"] = omega_b / omega_exact - 1 if found else None
     else:
         error = {"linear": {key: abs(results[key] - ref) / ref if found else None
                             for key, ref in reference["linear"].items()}}
-    if found and not prestressed:
+    if found and bubble is not None:
+        log(f"breathing mode with {', '.join(scene.effects_active)}: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz); "
+            f"linear shell-gas-liquid reference {reference['bubble_linear']['breathing_frequency']:.8g} "
+            f"(error {error['bubble_linear']['breathing_frequency']:.2e}), thin shell "
+            f"{reference['thin_shell']['breathing_frequency']:.8g}; {results['shift_from_vacuum']:+.1%} from the vacuum shell")
+    elif found and not prestressed:
         log(f"breathing mode: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz), exact root of det M {omega_exact:.8g}, "
             f"error {error['linear']['breathing_frequency']:.2e}; pi/(2 omega) = {results['breathing_collapse_time']:.6g}")
     elif found:
@@ -181,5 +212,5 @@ def run(scene: Scene, out: RunOutput) -> dict:
         files += ModeWriter(disc, out.directory).write(pairs, modes)
     if scene.output.plots and comm.rank == 0:
         files += plots.spectrum_plot(out.directory, scene, modes, omega_exact, results["mode_groups"])
-    return study_summary(problem, results, reference, error, files, eigensolve=eigensolve_seconds,
+    return study_summary(problem, results, reference, error, files, terms=terms, eigensolve=eigensolve_seconds,
                          classification=classify_seconds)

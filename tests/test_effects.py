@@ -1,0 +1,103 @@
+"""The optional effects (gas, ambient pressure, surface tension, liquid) in the 3D studies.
+
+Each effect is checked against a reference computed without DOLFINx: the 1D
+finite-strain equilibrium with the effect's boundary condition
+(references/radial.py bubble_equilibrium) for the static ones, and the linear
+shell-gas-liquid frequency equation (references/bubble.py) for the modes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from conftest import HEADLINE, REPO, command, run_in_process
+from workbench.references import breathing
+
+MODES = REPO / "runs" / "modes.toml"
+BUBBLE = REPO / "runs" / "bubble_in_liquid.toml"
+GAS = ["ambient.pressure=101325.0", "gas.polytropic_index=1.095"]
+# gamma = 0.5 N/m on a 1 um face is a Laplace pressure of 1 MPa = 0.05 mu: far above the 1D/3D agreement.
+TENSION = ["surface_tension.inner=0.5", "surface_tension.outer=0.5"]
+
+
+def test_scene_without_effects_builds_none(tmp_path):
+    """The headline inflation builds the energy and the inner pressure only: no effect is compiled or assembled."""
+    summary = run_in_process(tmp_path, [])
+    assert summary["effects_active"] == []
+    assert summary["terms_built"] == ["NeoHookean", "FollowerPressure(inner)"]
+
+
+def test_surface_tension_is_the_laplace_pressure(tmp_path):
+    """The variation of the surface energy gamma |cof F N| is the Young-Laplace pressure 2 gamma/r, exactly.
+
+    The 3D shell with surface energies on both faces matches the 1D
+    equilibrium whose boundary conditions are tau_rr = -(p - 2 gamma_1/r)
+    and -(2 gamma_2/r); the tension moves the answer by ~2 % of itself, 100x
+    the tolerance.
+    """
+    summary = run_in_process(tmp_path, TENSION)
+    assert summary["effects_active"] == ["surface_tension"]
+    assert "SurfaceTension(inner)" in summary["terms_built"] and "SurfaceTension(outer)" in summary["terms_built"]
+    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-4
+    assert summary["error"]["radial_1d"]["outer_radial_displacement"] < 1e-4
+
+
+def test_gas_ambient_and_tension_equilibrium(tmp_path):
+    """Gas (a global, volume-coupled pressure), ambient pressure and tension together match the 1D equilibrium.
+
+    The gas enters Newton's Jacobian as an exact rank-one term, so each load
+    step converges quadratically (at most 4 iterations), and its reported
+    pressure obeys p_g = P_g0 (V_0/V)^kappa with the reported cavity volume.
+    """
+    summary = run_in_process(tmp_path, GAS + TENSION + ["study.load_steps=4"])
+    results = summary["results"]
+    assert summary["effects_active"] == ["ambient", "gas", "surface_tension"]
+    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-4
+    gas_pressure0 = 101325.0 + 2 * 0.5 / 1e-6 + 2 * 0.5 / 1.02e-6
+    expected = gas_pressure0 * results["cavity_volume_ratio"] ** -1.095
+    assert results["gas_pressure_pa"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_gas_stiffens_the_breathing_mode(tmp_path):
+    """Gas alone adds the radial stiffness 3 kappa P_g0 / R_I on the inner face (per area, linearised).
+
+    The 3D mode agrees with the exact frequency equation with the gas
+    boundary condition (0.1 %), and its shift of omega^2 from the vacuum
+    shell with the first-order (Rayleigh-quotient) shift of that stiffness on
+    the vacuum breathing mode (1 %; measured 0.3 %, the second order).
+    """
+    base = run_in_process(tmp_path / "vacuum", [], MODES)["results"]["breathing_frequency"]
+    summary = run_in_process(tmp_path / "gas", GAS, MODES)
+    assert summary["error"]["bubble_linear"]["breathing_frequency"] < 1e-3
+    omega = summary["results"]["breathing_frequency"]
+    stiffness = 3 * 1.095 * 101325.0 / 20e6  # 3 kappa P_g0 / R_I over mu / R_I
+    shift = breathing.inner_spring_shift(1.02, 0.48, stiffness)
+    assert omega**2 - base**2 == pytest.approx(shift, rel=0.01)
+
+
+def test_bubble_in_water_breathing_frequency(tmp_path):
+    """runs/bubble_in_liquid.toml: the 3D breathing mode with gas and water is within 1 % of the exact linear reference.
+
+    The liquid's added mass rho_L R (45 times the shell's rho_s h) enters the
+    mass matrix as a rank-one term; without it the mode would sit at the
+    vacuum frequency, 6.6 times higher.
+    """
+    summary = run_in_process(tmp_path, [], BUBBLE)
+    results = summary["results"]
+    assert summary["effects_active"] == ["ambient", "gas", "liquid"]
+    assert summary["error"]["bubble_linear"]["breathing_frequency"] < 0.01
+    assert summary["error"]["thin_shell"]["breathing_frequency"] < 0.02
+    assert results["stable"] is True
+    assert results["shift_from_vacuum"] < -0.8
+    hz = results["breathing_frequency_hz"]
+    assert hz == pytest.approx(results["breathing_frequency"] / (2 * math.pi * summary["nondimensional"]["time_scale_s"]))
+
+
+def test_effect_a_study_does_not_simulate_is_refused():
+    """`workbench check` refuses a declared effect the study does not simulate, and ultrasound without a liquid."""
+    result = command(["check", str(HEADLINE), "--set", "liquid.density=1000"])
+    assert result.returncode == 2 and "[liquid]: study 'inflation' does not simulate this effect" in result.stderr
+    result = command(["check", str(HEADLINE), "--set", "ultrasound.amplitude=1e4", "--set", "ultrasound.frequency=1e6"])
+    assert result.returncode == 2 and "needs the [liquid] table" in result.stderr
