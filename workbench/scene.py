@@ -167,7 +167,7 @@ def _field(key: str, kind: type | tuple[Any, ...], unit: str, default: Any,
 
 # ---------------------------------------------------------------- the schema
 
-STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling", "open-angle", "rayleigh-plesset", "lc-trends")
+STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling", "open-angle", "rupture", "rayleigh-plesset", "lc-trends")
 
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
@@ -244,18 +244,18 @@ FIELDS: tuple[Field, ...] = (
     _field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     _field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
     _field("study.end_periods", float, "1", 1.5, gt(0), le(1000),
-           doc="collapse: end time in periods 2π/ω₁ of the linear breathing mode (used when `study.end_time` is 0)"),
-    _field("study.end_time", float, "s", 0.0, ge(0), doc="collapse: end time in seconds; `0` means `study.end_periods`"),
+           doc="collapse, rupture: end time in periods 2π/ω₁ of the linear breathing mode (used when `study.end_time` is 0)"),
+    _field("study.end_time", float, "s", 0.0, ge(0), doc="collapse, rupture: end time in seconds; `0` means `study.end_periods`"),
     _field("study.steps_per_period", int, "1", 100, ge(8), le(100000),
-           doc="collapse: time step = linear breathing period / this (used when `study.time_step` is 0)"),
-    _field("study.time_step", float, "s", 0.0, ge(0), doc="collapse: fixed (or initial, if adaptive) time step in seconds; `0` means `study.steps_per_period`"),
-    _field("study.time_adapt", ("none", "basic"), "", "none", doc="collapse: `none` for a fixed step, `basic` for PETSc's error-based TSAdapt"),
+           doc="collapse, rupture: time step = linear breathing period / this (used when `study.time_step` is 0)"),
+    _field("study.time_step", float, "s", 0.0, ge(0), doc="collapse, rupture: fixed (or initial, if adaptive) time step in seconds; `0` means `study.steps_per_period`"),
+    _field("study.time_adapt", ("none", "basic"), "", "none", doc="collapse, rupture: `none` for a fixed step, `basic` for PETSc's error-based TSAdapt"),
     _field("study.time_tolerance", float, "1", 1e-4, gt(0), lt(1),
            doc="collapse, adaptive only: local error tolerance of TSAdapt, relative to the initial displacement"),
     _field("study.rho_inf", float, "1", 0.9, ge(0), le(1),
-           doc="collapse: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
+           doc="collapse, rupture: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
     _field("study.refactor_every", int, "1", 10, ge(0), le(1000),
-           doc="collapse: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
+           doc="collapse, rupture: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
     _field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
     _field("study.target_frequency", float, "Hz", 0.0, ge(0),
            doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
@@ -295,7 +295,7 @@ FIELDS: tuple[Field, ...] = (
     _field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
     _field("output.fields", bool, "", True, doc="write the solution fields"),
     _field("output.plots", bool, "", True, doc="write the plots"),
-    _field("output.snapshot_every", int, "1", 10, ge(0), doc="collapse: write the fields every this many steps (`0`: only the first and last)"),
+    _field("output.snapshot_every", int, "1", 10, ge(0), doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
     _field("ambient.pressure", float, "Pa", REQUIRED, ge(0), doc="ambient pressure P_0"),
     _field("gas.polytropic_index", float, "1", REQUIRED, gt(0), doc="polytropic exponent κ of the gas (1 isothermal, 1.4 adiabatic air)"),
     _field("liquid.density", float, "kg/m^3", REQUIRED, gt(0), doc="density ρ_L of the liquid"),

@@ -50,6 +50,19 @@ def time_settings(scene: Scene, omega_1: float) -> tuple[float, float]:
     return dt, end
 
 
+def dynamics_settings(scene: Scene, dt: float, end: float) -> DynamicsSettings:
+    """The scene's time-integration settings (generalised-alpha, step control, Newton) for a step dt and end time."""
+    return DynamicsSettings(
+        time_step=dt,
+        end_time=end,
+        rho_inf=scene.study.rho_inf,
+        adaptive=scene.study.time_adapt == "basic",
+        tolerance=scene.study.time_tolerance,
+        refactor_every=scene.study.refactor_every,
+        newton=inflation.newton_settings(scene),
+    )
+
+
 def run(scene: Scene, out: RunOutput) -> dict:
     """The collapse study; returns its part of summary.json."""
     comm, log = out.comm, out.log
@@ -65,15 +78,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
     problem.ramp(log)
     disc = problem.disc
-    settings = DynamicsSettings(
-        time_step=dt,
-        end_time=end,
-        rho_inf=scene.study.rho_inf,
-        adaptive=scene.study.time_adapt == "basic",
-        tolerance=scene.study.time_tolerance,
-        refactor_every=scene.study.refactor_every,
-        newton=inflation.newton_settings(scene),
-    )
+    settings = dynamics_settings(scene, dt, end)
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
     measures = Measures(disc)
     strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)

@@ -212,14 +212,16 @@ class OpenShellMeasures:
         return compat.assemble_scalar(form, self._disc.comm)
 
     def evaluate(self) -> dict:
-        """Means (units of R_I, rad) and the support's axial reaction on the whole shell (units of mu R_I^2)."""
-        values = {key: self._scalar(form) / area for key, (form, area) in self._compiled.items()}
+        """Surface means of the radial displacement (units of R_I) and the rim's polar angle (rad)."""
+        return {key: self._scalar(form) / area for key, (form, area) in self._compiled.items()}
+
+    def support_reaction(self) -> float:
+        """Axial reaction of the support (or gauge) on the whole shell in equilibrium, units of mu R_I^2."""
         b = compat.assemble_vector(self._residual)
         owned = self._support_dofs[self._support_dofs < b.getLocalSize()]
         with b.localForm() as local:
             reaction = float(np.sum(local.array[owned]))
-        values["support_reaction"] = self._disc.sector_copies * self._disc.comm.allreduce(reaction)
-        return values
+        return self._disc.sector_copies * self._disc.comm.allreduce(reaction)
 
 
 def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) -> dict:
@@ -272,7 +274,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         history.append({"step": len(history.rows) + 1, "load_factor": step.load_factor,
                         "pressure_ratio": step.load_factor * scene.pressure_ratio,
                         "rim_tension_ratio": step.load_factor * rim_tension_ratio(scene) if not equilibrated else 0.0,
-                        **measures.evaluate(), "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
+                        **measures.evaluate(), "support_reaction": measures.support_reaction(), "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
 
     problem.ramp(log, record)
     final = history.rows[-1]

@@ -1,0 +1,42 @@
+"""The rupture study: the rim-loaded open shell released at t = 0, by TS alpha2."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from conftest import REPO, command
+
+RUPTURE = REPO / "runs" / "rupture.toml"
+SHORT = ["geometry.mesh_size=1e-7", "study.load_steps=4", "study.end_periods=2", "study.steps_per_period=20",
+         "output.snapshot_every=10"]
+
+
+def test_rupture_conserves_energy_and_writes_a_time_series(tmp_path):
+    """Acceptance: with rho_inf = 1 and no load left, K + W stays at the released strain energy to 1e-3.
+
+    The run also writes a field time series ParaView opens (one XDMF grid per
+    snapshot: steps 0, 10, 20, 30, 40), the rim starts at the loaded equilibrium
+    (opened by the rim tension) and moves back toward Theta_op. A wrong kinetic
+    energy, a load left applied, or a damping integrator breaks the energy bound.
+    """
+    out = tmp_path / "out"
+    args = ["run", str(RUPTURE), "--out", str(out), "--quiet"]
+    for item in SHORT:
+        args += ["--set", item]
+    result = command(args)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["converged"] is True
+    results = summary["results"]
+    assert results["energy_drift"] < 1e-3  # measured 9.3e-6
+    assert results["initial_strain_energy"] > 0
+    theta_op = 2 * math.pi / 3
+    assert results["initial_rim_polar_angle"] > theta_op + 0.03  # opened by the rim tension
+    assert results["final_rim_polar_angle"] < results["initial_rim_polar_angle"]
+    assert results["end_time"] == pytest.approx(2 * results["time_step"] * 20, rel=1e-9)
+    xdmf = (out / "fields.xdmf").read_text()
+    assert xdmf.count('<Time Value=') >= 5 * 9  # 5 snapshots of 9 fields
+    assert (out / "rupture.png").exists()

@@ -1,0 +1,100 @@
+"""Rupture (the unfolding the thesis names as future work): release a loaded open shell and follow it in time.
+
+The initial state is the open-angle equilibrium of the same scene (rim
+tension on a supported shell, or the self-equilibrated inflated open shell),
+at rest. At t = 0 every load is removed (rim traction and inner pressure):
+the faces are traction free, the support or gauge stays, and the shell moves
+by rho_0 u_tt = Div P, integrated by TSALPHA2 (``workbench/dynamics.py``).
+With no load left and a fixed support the energy K + W is conserved by the
+continuum; with rho_inf = 1 generalised-alpha conserves it to the time
+step's accuracy, which is the check reported (``energy_drift``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench import compat, plots
+from workbench.dynamics import Elastodynamics, StepState
+from workbench.outputs import RunOutput
+from workbench.meridian import OpenShellFields
+from workbench.references import breathing
+from workbench.scene import Scene
+from workbench.studies import collapse, open_angle, study_summary
+
+MODELS = ("neo-hookean",)
+EFFECTS: tuple[str, ...] = ()
+SECTORS = open_angle.SECTORS
+
+
+def validate(scene: Scene) -> None:
+    """The loaded initial state must exist (as for the open-angle study) and the time settings make sense."""
+    open_angle.validate(scene)
+    collapse.time_settings(scene, breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio))
+
+
+def run(scene: Scene, out: RunOutput) -> dict:
+    """The rupture study; returns its part of summary.json."""
+    comm, log = out.comm, out.log
+    omega_1 = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+    dt, end = collapse.time_settings(scene, omega_1)
+    problem = open_angle.setup(scene, comm, log)
+    log("loading the open shell (the initial state)")
+    problem.ramp(log, lambda step: None)
+    disc = problem.disc
+    settings = collapse.dynamics_settings(scene, dt, end)
+    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
+    measures = open_angle.OpenShellMeasures(problem)
+    strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
+    copies = disc.sector_copies
+    energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
+    history = out.history()
+    writer = OpenShellFields(disc, problem.material, out.directory) if scene.output.fields else None
+    files = writer.start() if writer else []
+    every = scene.output.snapshot_every
+
+    def record(step: int, t: float, iterations: int) -> None:
+        kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
+        strain_energy = copies * compat.assemble_scalar(strain, comm)
+        history.append({"step": step, "time": t, "time_s": t * scene.time_scale, **measures.evaluate(),
+                        "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
+                        "total_energy_j": (kinetic + strain_energy) * energy_scale, "newton_iterations": iterations})
+        if writer and (step == 0 or (every and step % every == 0)):
+            writer.append(t)
+
+    record(0, 0.0, 0)
+    log(f"released at t = 0: rim polar angle {history.rows[0]['rim_polar_angle']:.6g} (reference "
+        f"{scene.geometry.rim_angle:.6g}); integrating to t = {end:.4g} by generalised-alpha "
+        f"(rho_inf = {settings.rho_inf}, step {dt:.4g})")
+
+    def on_step(state: StepState) -> None:
+        record(state.step, state.time, state.newton_iterations)
+
+    try:
+        steps = dynamics.run(on_step, "an unfolding rim moves fast near the rim; try a finer time step")
+    finally:
+        if writer:
+            writer.close()
+    if writer and every and steps % every:
+        writer.append(history.rows[-1]["time"])
+    energy = history.column("total_energy")
+    rim = history.column("rim_polar_angle")
+    results = {
+        "initial_rim_polar_angle": float(rim[0]),
+        "final_rim_polar_angle": float(rim[-1]),
+        "min_rim_polar_angle": float(rim.min()),
+        "max_rim_polar_angle": float(rim.max()),
+        "initial_strain_energy": float(energy[0]),
+        "initial_strain_energy_j": float(energy[0]) * energy_scale,
+        "energy_drift": float(np.max(np.abs(energy - energy[0])) / energy[0]),
+        "steps": steps,
+        "time_step": dt,
+        "end_time": end,
+    }
+    reference = {"rim_angle": scene.geometry.rim_angle, "energy": float(energy[0])}
+    error = {"energy": results["energy_drift"]}
+    log(f"rim polar angle from {rim[0]:.6g} through [{rim.min():.6g}, {rim.max():.6g}] to {rim[-1]:.6g} "
+        f"(reference {scene.geometry.rim_angle:.6g}); energy drift {results['energy_drift']:.2e} over {steps} steps")
+    if scene.output.plots and comm.rank == 0:
+        files += plots.rupture_plot(out.directory, scene, history)
+    return study_summary(problem, results, reference, error, files)
