@@ -259,3 +259,11 @@ def test_study_refuses_undeclared_scope():
     scene = scene_from_dict(copy.deepcopy(VALID) | {"liquid": {"density": 1000.0}})
     with pytest.raises(ValueError, match=r"\[liquid\]: study 'inflation' does not simulate"):
         check_scope(scene, study_module("inflation"))
+
+
+def test_gas_needs_a_closed_cavity():
+    """An open shell has no cavity to hold a gas: refused with the reason, before any work."""
+    raw = copy.deepcopy(VALID) | {"gas": {"polytropic_index": 1.4}}
+    raw["geometry"] |= {"sector": "open-quarter", "rim_angle": 2.0}
+    with pytest.raises(SceneError, match="gas: needs a closed cavity"):
+        scene_from_dict(raw)

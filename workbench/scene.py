@@ -194,6 +194,8 @@ SECTIONS.update(EFFECTS)
 
 # Effects that make no sense without others: effect -> the effects it needs.
 EFFECT_NEEDS: dict[str, tuple[str, ...]] = {"ultrasound": ("liquid",)}
+# The gas fills a cavity: only the closed shells have one.
+CLOSED_SECTORS: tuple[str, ...] = ("octant", "full")
 
 _NEO_HOOKEAN = ("material.model", ("neo-hookean",))
 _LIQUID_CRYSTAL = ("material.model", ("liquid-crystal",))
@@ -562,6 +564,9 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
         if missing:
             raise _error(source, effect, f"needs the [{'], ['.join(missing)}] table too, "
                          "the medium this effect acts through")
+    if "gas" in raw and values["geometry.sector"] not in CLOSED_SECTORS:
+        raise _error(source, "gas", f"needs a closed cavity, but geometry.sector = {values['geometry.sector']!r} "
+                     f"is an open shell (its gas would escape); use {' or '.join(map(repr, CLOSED_SECTORS))}")
     return values
 
 
@@ -677,6 +682,7 @@ def reference_markdown() -> str:
         if section in EFFECTS:
             doc += " Optional: the effect is simulated only when this table is present."
             doc += "".join(f" Needs [{need}]." for need in EFFECT_NEEDS.get(section, ()))
+            doc += " Needs a closed shell (`geometry.sector` octant or full)." if section == "gas" else ""
         lines += [f"### [{section}]", "", doc, "",
                   "| Key | Unit | Default | Allowed | Meaning |", "|---|---|---|---|---|"]
         lines += [f"| `{f.key}` | {f.unit or '—'} | {_default(f)} | {_allowed(f)} | {f.doc}{_condition(f)} |"

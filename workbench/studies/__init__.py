@@ -14,13 +14,12 @@ import importlib
 from types import ModuleType
 
 from forms.context import term_names
+from workbench.scene import CLOSED_SECTORS
 
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
            "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling",
            "open-angle": "workbench.studies.open_angle", "rupture": "workbench.studies.rupture",
            "rayleigh-plesset": "workbench.studies.rayleigh_plesset", "lc-trends": "workbench.studies.lc_trends"}
-
-CLOSED_SECTORS = ("octant", "full")
 
 
 def study_module(name: str) -> ModuleType:
