@@ -113,3 +113,21 @@ def test_open_angle_same_summary_under_mpi(tmp_path):
         summaries[1]["error"]["full_shell"]["max_radial_displacement"], rel=1e-4)
     assert summaries[2]["ranks"] == 2
     assert json.dumps(summaries[1]["mesh"]) == json.dumps(summaries[2]["mesh"])
+
+
+def test_rim_displacement_control_reaction_does_the_strain_work(tmp_path):
+    """Turning the rim by 0.05 rad: the reaction hoop stress is tensile and its work equals the strain energy.
+
+    With traction-free faces the only work done on the shell is the held rim's
+    reaction, sum over rim nodes of r_i . dx_i/d(angle), integrated along the
+    load path (trapezoid over 8 steps, error O(1/steps^2)): a wrong sign or
+    component of the reaction, or a rim moved by a different angle than
+    reported, breaks the balance. Measured 9e-4 (3.8e-3 with 4 steps).
+    """
+    displacement = REPO / "runs" / "open_angle_displacement.toml"
+    summary = run_in_process(tmp_path, ["geometry.mesh_size=1e-7", "study.load_steps=8"], displacement)
+    assert summary["converged"] is True
+    results = summary["results"]
+    assert results["rim_angle_change"] == pytest.approx(0.05, rel=1e-6)
+    assert 0.004 < results["rim_hoop_reaction"] < 0.01  # measured 0.00635 mu: tension holds the closed rim
+    assert summary["error"]["energy_balance"] < 2e-3

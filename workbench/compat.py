@@ -112,6 +112,11 @@ def dirichlet_constant(space, dofs: np.ndarray, value: dolfinx.fem.Constant):
     return dolfinx.fem.dirichletbc(value, dofs, space)
 
 
+def dirichlet_function(value, dofs: np.ndarray):
+    """Dirichlet condition u = value (a Function of the whole space, changeable between solves) on the given dofs."""
+    return dolfinx.fem.dirichletbc(value, dofs)
+
+
 def locate_facet_dofs(space, facets: np.ndarray, tdim: int = 2) -> np.ndarray:
     return dolfinx.fem.locate_dofs_topological(space, tdim, facets)
 

@@ -8,6 +8,12 @@ a quarter is meshed (``geometry/open_shell.py``). Two rim loads:
   (plus ``load.inner_pressure`` if declared). Its axial resultant is not zero,
   so a support must be declared (``load.support``); without one the study
   refuses before any meshing, since no static equilibrium exists.
+- ``displacement``: rim displacement control; every rim node is turned in its
+  meridian plane to Theta_op + ``load.rim_closing_angle`` at its reference
+  radius (the thesis's theta = theta(Theta) imposed at the rim), faces
+  traction free; the reaction's meridional force over the deformed rim area
+  is the hoop stress that holds the rim there. The rim holds the shell, so
+  no support is needed; the work of the reaction must equal the strain energy.
 - ``self-equilibrated``: the inner pressure plus the nominal traction P N the
   removed cap carried in the inflated full shell, from the 1D nonlinear
   solution (2.98)-(2.100) at every load step. The open shell must then
@@ -68,6 +74,8 @@ def axial_resultant(scene: Scene) -> dict:
     """
     sin2 = math.sin(scene.geometry.rim_angle) ** 2
     p_hat = scene.pressure_ratio
+    if scene.load.rim_mode == "displacement":  # the held rim reacts to whatever else is applied
+        return {"rim": 0.0, "inner_pressure": math.pi * p_hat * sin2, "total": 0.0}
     if scene.load.rim_mode == "traction":
         rim = -math.pi * rim_tension_ratio(scene) * (scene.outer_ratio ** 2 - 1.0) * sin2
         pressure = math.pi * p_hat * sin2
@@ -88,6 +96,16 @@ def validate(scene: Scene) -> None:
     load = scene.load
     if load.outer_pressure:
         raise ValueError("load.outer_pressure: the open-angle study loads the rim and the inner face only; remove it")
+    if load.rim_mode != "displacement" and load.rim_closing_angle:
+        raise ValueError("load.rim_closing_angle: applies to rim_mode = \"displacement\" only; remove it")
+    if load.rim_mode == "displacement":
+        for key in ("inner_pressure", "rim_traction"):
+            if getattr(load, key):
+                raise ValueError(f"load.{key}: rim displacement control is for traction-free faces (its reaction's "
+                                 f"work is checked against the strain energy); set it to 0")
+        if load.support != "none":
+            raise ValueError("load.support: under rim displacement control the rim holds the shell; set it to \"none\"")
+        return
     if load.rim_mode == "self-equilibrated":
         if load.rim_traction:
             raise ValueError("load.rim_traction: the self-equilibrated rim carries the removed cap's traction from the "
@@ -105,8 +123,9 @@ def validate(scene: Scene) -> None:
             f"load.support: no static equilibrium exists: the declared loads have a net axial force "
             f"F_z = {F:.4g} mu R_I^2 ({newtons:.3g} N) on the shell (rim tension {resultant['rim']:.4g}, inner "
             f"pressure {resultant['inner_pressure']:.4g}), and an unsupported body under a net force accelerates "
-            f"instead of coming to rest. Remedies: declare a support (load.support = \"pole-patch\"), or load the "
-            f"rim with the traction the removed cap carried (load.rim_mode = \"self-equilibrated\")")
+            f"instead of coming to rest. Remedies: declare a support (load.support = \"pole-patch\"), load the "
+            f"rim with the traction the removed cap carried (load.rim_mode = \"self-equilibrated\"), or prescribe "
+            f"the rim's closing angle and read the hoop stress as its reaction (load.rim_mode = \"displacement\")")
 
 
 def mesh_scene(scene: Scene, comm):
@@ -129,6 +148,7 @@ class OpenShellProblem:
     hoop: object | None  # dolfinx Function: nominal hoop stress of the 1D state on the rim (self-equilibrated)
     support_dofs: np.ndarray
     pole_displacement: object  # dolfinx Constant: the gauge value of u_z at the north pole
+    rim_motion: object | None  # dolfinx Function: the prescribed rim displacement (displacement mode)
     solver: NewtonSolver | None
     timings: Timings
     mesh_seconds: float
@@ -137,8 +157,10 @@ class OpenShellProblem:
     @property
     def terms(self) -> tuple:
         """The declared terms: energy, inner pressure, and the rim load of the scene's rim_mode."""
-        rim = RimTension(self.tension) if self.tension is not None else RimNominalTraction(self.hoop)
-        return (self.material, FollowerPressure("inner", self.pressure), rim)
+        terms = (self.material, FollowerPressure("inner", self.pressure))
+        if self.tension is not None:
+            return terms + (RimTension(self.tension),)
+        return terms + ((RimNominalTraction(self.hoop),) if self.hoop is not None else ())
 
     def set_load(self, factor: float) -> None:
         """Apply ``factor`` times the scene's loads (self-equilibrated: the 1D cut traction at that pressure)."""
@@ -146,6 +168,9 @@ class OpenShellProblem:
         self.pressure.value = p_hat
         if self.tension is not None:
             self.tension.value = factor * rim_tension_ratio(self.scene)
+            return
+        if self.rim_motion is not None:
+            self.rim_motion.interpolate(lambda x: turned(x, factor * self.scene.load.rim_closing_angle) - x)
             return
         state = radial.nonlinear_inflation(p_hat, self.scene.outer_ratio, self.scene.material.poisson_ratio, n=2001)
         self.hoop.interpolate(lambda x: np.interp(np.linalg.norm(x, axis=0), state.Y, state.nominal_hoop))
@@ -163,6 +188,15 @@ class OpenShellProblem:
         return self.steps
 
 
+def turned(x: np.ndarray, angle: float) -> np.ndarray:
+    """Points x (3, n) turned by ``angle`` (rad) in their meridian planes, toward the south pole, at the same radius."""
+    radius = np.linalg.norm(x, axis=0)
+    rho = np.hypot(x[0], x[1])
+    theta = np.arctan2(rho, x[2]) + angle
+    phi = np.arctan2(x[1], x[0])
+    return radius * np.vstack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+
+
 def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
     """Mesh, discretise and compile the open-angle problem of ``scene``."""
     start = time.perf_counter()
@@ -170,20 +204,29 @@ def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
     mesh_seconds = time.perf_counter() - start
     inflation.log_mesh(log, shell, mesh_seconds)
     disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
+    mode = scene.load.rim_mode
     supported = scene.load.support == "pole-patch"
     pole = compat.constant(shell.mesh, 0.0)
-    bc, support_dofs = axial_support(disc, scene.geometry.support_angle if supported else 0.0, pole)
-    disc.bcs.append(bc)
-    traction = scene.load.rim_mode == "traction"
-    tension = compat.constant(shell.mesh, 0.0) if traction else None
-    hoop = None if traction else compat.function(compat.scalar_space(shell.mesh, "Lagrange", disc.degree), "rim_nominal_hoop")
+    rim_motion = None
+    if mode == "displacement":
+        rim_motion = compat.function(disc.V, "rim_displacement")
+        disc.bcs.append(compat.dirichlet_function(rim_motion, compat.locate_facet_dofs(disc.V, shell.facets("rim"))))
+        support_dofs = np.empty(0, dtype=np.int32)
+    else:
+        bc, support_dofs = axial_support(disc, scene.geometry.support_angle if supported else 0.0, pole)
+        disc.bcs.append(bc)
+    tension = compat.constant(shell.mesh, 0.0) if mode == "traction" else None
+    hoop = compat.function(compat.scalar_space(shell.mesh, "Lagrange", disc.degree), "rim_nominal_hoop") \
+        if mode == "self-equilibrated" else None
     timings = Timings()
     problem = OpenShellProblem(scene, disc, NeoHookean(scene.material.beta), compat.constant(shell.mesh, 0.0),
-                               tension, hoop, support_dofs, pole, None, timings, mesh_seconds)
+                               tension, hoop, support_dofs, pole, rim_motion, None, timings, mesh_seconds)
     problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs,
                                   inflation.newton_settings(scene), timings)
     what = f"u_z = 0 on the support patch Theta <= {scene.geometry.support_angle:.3g}" if supported else (
-        "u_z of the north pole held at " + ("0" if traction else "its full-shell value") + " (gauge)")
+        "u_z of the north pole held at " + ("0" if mode == "traction" else "its full-shell value") + " (gauge)")
+    if mode == "displacement":
+        what = f"rim turned to Theta_op + {scene.load.rim_closing_angle:.4g} rad"
     log(f"P{disc.degree}: {disc.dofs} dofs, {what}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
     return problem
@@ -207,6 +250,10 @@ class OpenShellMeasures:
         self._compiled = {key: (compat.compile_form(a), self._scalar(compat.compile_form(b))) for key, (a, b) in self._forms.items()}
         self._residual = compat.compile_form(residual(problem.terms, ctx))
         self._support_dofs = problem.support_dofs
+        self._strain = compat.compile_form(problem.material.strain_energy(ctx.F) * ctx.dx)
+        current_normal = ufl.det(ctx.F) * ufl.inv(ctx.F).T * ctx.N
+        self._rim_area = compat.compile_form(ufl.sqrt(ufl.dot(current_normal, current_normal)) * ctx.ds_group("rim"))
+        self._rim_nodes = compat.locate_facet_dofs(disc.V, disc.shell.facets("rim"))
 
     def _scalar(self, form) -> float:
         return compat.assemble_scalar(form, self._disc.comm)
@@ -222,6 +269,28 @@ class OpenShellMeasures:
         with b.localForm() as local:
             reaction = float(np.sum(local.array[owned]))
         return self._disc.sector_copies * self._disc.comm.allreduce(reaction)
+
+    def strain_energy(self) -> float:
+        """Strain energy of the whole shell, units of mu R_I^3."""
+        return self._disc.sector_copies * self._scalar(self._strain)
+
+    def rim_reaction(self) -> tuple[float, float]:
+        """The held rim's reaction: (its generalised force conjugate to the closing angle, whole shell, mu R_I^3;
+        its meridional force over the deformed rim area, the hoop stress tau_thth / mu that holds the rim)."""
+        disc = self._disc
+        b = compat.assemble_vector(self._residual)
+        owned = disc.V.dofmap.index_map.size_local
+        nodes = self._rim_nodes[self._rim_nodes < owned]
+        X = disc.V.tabulate_dof_coordinates()[nodes]
+        x = X + disc.u.x.array.reshape(-1, 3)[nodes]
+        with b.localForm() as local:
+            reaction = local.array.reshape(-1, 3)[nodes]
+        theta, phi = np.arctan2(np.hypot(x[:, 0], x[:, 1]), x[:, 2]), np.arctan2(x[:, 1], x[:, 0])
+        e_theta = np.column_stack([np.cos(theta) * np.cos(phi), np.cos(theta) * np.sin(phi), -np.sin(theta)])
+        along = np.einsum("ij,ij->i", reaction, e_theta)
+        moment = disc.comm.allreduce(float(np.sum(along * np.linalg.norm(X, axis=1))))
+        force = disc.comm.allreduce(float(np.sum(along)))
+        return disc.sector_copies * moment, force / self._scalar(self._rim_area)
 
 
 def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) -> dict:
@@ -263,7 +332,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """The open-angle study; returns its part of summary.json."""
     comm, log = out.comm, out.log
     resultant = axial_resultant(scene)
-    equilibrated = scene.load.rim_mode == "self-equilibrated"
+    mode = scene.load.rim_mode
+    equilibrated, held = mode == "self-equilibrated", mode == "displacement"
     log(f"axial resultant of the declared loads (closed form, whole shell): {resultant['total']:.4g} mu R_I^2 "
         f"(rim {resultant['rim']:.4g}, inner pressure {resultant['inner_pressure']:.4g})")
     problem = setup(scene, comm, log)
@@ -271,10 +341,16 @@ def run(scene: Scene, out: RunOutput) -> dict:
     history = out.history()
 
     def record(step: Step) -> None:
-        history.append({"step": len(history.rows) + 1, "load_factor": step.load_factor,
-                        "pressure_ratio": step.load_factor * scene.pressure_ratio,
-                        "rim_tension_ratio": step.load_factor * rim_tension_ratio(scene) if not equilibrated else 0.0,
-                        **measures.evaluate(), "support_reaction": measures.support_reaction(), "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
+        row = {"step": len(history.rows) + 1, "load_factor": step.load_factor,
+               "pressure_ratio": step.load_factor * scene.pressure_ratio,
+               "rim_tension_ratio": step.load_factor * rim_tension_ratio(scene) if mode == "traction" else 0.0,
+               **measures.evaluate(), "strain_energy": measures.strain_energy()}
+        if held:
+            row["rim_closing_angle"] = step.load_factor * scene.load.rim_closing_angle
+            row["rim_moment"], row["rim_hoop_reaction"] = measures.rim_reaction()
+        else:
+            row["support_reaction"] = measures.support_reaction()
+        history.append({**row, "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
 
     problem.ramp(log, record)
     final = history.rows[-1]
@@ -283,20 +359,37 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "rim_angle": theta_op,
         "opening_angle": math.pi - theta_op,
         "pressure_ratio": scene.pressure_ratio,
-        "rim_tension_ratio": rim_tension_ratio(scene) if not equilibrated else None,
+        "rim_tension_ratio": rim_tension_ratio(scene) if mode == "traction" else None,
         "inner_radial_displacement": final["inner_radial_displacement"],
         "outer_radial_displacement": final["outer_radial_displacement"],
         "rim_polar_angle": final["rim_polar_angle"],
         "rim_angle_change": final["rim_polar_angle"] - theta_op,
-        "support_reaction": final["support_reaction"],
-        "support_reaction_n": final["support_reaction"] * scene.material.shear_modulus * scene.geometry.inner_radius ** 2,
+        "strain_energy": final["strain_energy"],
     }
     reference = {"axial_resultant": resultant}
-    error = {"support_reaction": abs(results["support_reaction"] + resultant["total"]) /
-             max(abs(resultant["rim"]), abs(resultant["inner_pressure"]))}
-    log(f"rim polar angle {results['rim_polar_angle']:.6g} (reference {theta_op:.6g}, change {results['rim_angle_change']:+.4g} rad); "
-        f"support reaction {results['support_reaction']:.4g} mu R_I^2 against minus the closed-form resultant "
-        f"{-resultant['total']:.4g} (difference {error['support_reaction']:.2e} of the loads)")
+    error = {}
+    if held:
+        # the reaction's work along the load path, from the rest state (trapezoid over the converged steps)
+        angle = np.concatenate([[0.0], history.column("rim_closing_angle")])
+        moment = np.concatenate([[0.0], history.column("rim_moment")])
+        work = float(np.sum(0.5 * (moment[1:] + moment[:-1]) * np.diff(angle)))
+        results.update({"rim_hoop_reaction": final["rim_hoop_reaction"],
+                        "rim_hoop_reaction_pa": final["rim_hoop_reaction"] * scene.material.shear_modulus,
+                        "rim_moment": final["rim_moment"]})
+        reference["reaction_work"] = work
+        error["energy_balance"] = abs(work - results["strain_energy"]) / results["strain_energy"]
+        log(f"rim turned by {scene.load.rim_closing_angle:+.4g} rad (mean rim angle change {results['rim_angle_change']:+.4g}): "
+            f"reaction hoop stress tau_thth = {results['rim_hoop_reaction']:.5g} mu ({results['rim_hoop_reaction_pa']:.4g} Pa); "
+            f"strain energy {results['strain_energy']:.5g} against the reaction's work {work:.5g} mu R_I^3 "
+            f"(difference {error['energy_balance']:.2e})")
+    else:
+        results["support_reaction"] = final["support_reaction"]
+        results["support_reaction_n"] = final["support_reaction"] * scene.material.shear_modulus * scene.geometry.inner_radius ** 2
+        error["support_reaction"] = abs(results["support_reaction"] + resultant["total"]) / max(
+            abs(resultant["rim"]), abs(resultant["inner_pressure"]))
+        log(f"rim polar angle {results['rim_polar_angle']:.6g} (reference {theta_op:.6g}, change {results['rim_angle_change']:+.4g} rad); "
+            f"support reaction {results['support_reaction']:.4g} mu R_I^2 against minus the closed-form resultant "
+            f"{-resultant['total']:.4g} (difference {error['support_reaction']:.2e} of the loads)")
     state = None
     if equilibrated:
         state = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio, n=2001)

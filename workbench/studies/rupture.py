@@ -29,6 +29,9 @@ SECTORS = open_angle.SECTORS
 
 def validate(scene: Scene) -> None:
     """The loaded initial state must exist (as for the open-angle study) and the time settings make sense."""
+    if scene.load.rim_mode == "displacement":
+        raise ValueError("load.rim_mode: rupture releases a rim load; a displacement-controlled rim has none to release "
+                         "(use \"traction\" or \"self-equilibrated\")")
     open_angle.validate(scene)
     collapse.time_settings(scene, breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio))
 
@@ -45,7 +48,6 @@ def run(scene: Scene, out: RunOutput) -> dict:
     settings = collapse.dynamics_settings(scene, dt, end)
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
     measures = open_angle.OpenShellMeasures(problem)
-    strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
     copies = disc.sector_copies
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
     history = out.history()
@@ -55,7 +57,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
 
     def record(step: int, t: float, iterations: int) -> None:
         kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
-        strain_energy = copies * compat.assemble_scalar(strain, comm)
+        strain_energy = measures.strain_energy()
         history.append({"step": step, "time": t, "time_s": t * scene.time_scale, **measures.evaluate(),
                         "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
                         "total_energy_j": (kinetic + strain_energy) * energy_scale, "newton_iterations": iterations})
