@@ -58,7 +58,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from workbench.runner import run_scene
 
-    return run_scene(scene, study, args.out or scene.output_dir, comm, quiet=args.quiet, argv=sys.argv)
+    directory = args.out or scene.output_dir
+    if args.resume:
+        from workbench.checkpoint import check_resumable
+
+        try:
+            if not getattr(study, "CHECKPOINTS", False):
+                raise ValueError(f"{args.scene}: --resume: study {scene.study.type!r} writes no checkpoints")
+            check_resumable(directory, scene.to_toml(), comm.size)
+        except ValueError as error:
+            say(f"error: {error}", sys.stderr)
+            return 2
+    return run_scene(scene, study, directory, comm, quiet=args.quiet, argv=sys.argv, resume=args.resume)
 
 
 def _sweep(args: argparse.Namespace, comm, say) -> int:

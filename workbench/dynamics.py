@@ -8,6 +8,15 @@ The step is driven here, one ``TS.step`` at a time, so that every step is
 checked (SNES reason, NaN, det F > 0) before it is recorded; a failed step
 stops the run with the time reached, the reason, and what to try.
 
+Checkpoints (opt-in, ``run(track=True)`` and ``run(resume=...)``): TSALPHA2
+keeps the acceleration internally and a fresh TS starts by estimating it
+(two backward-Euler half steps), so a restart from u and u_t alone would
+drift (1e-4 in a few steps). The acceleration is therefore tracked here,
+from the generalised-alpha update of each step, and on a restart the
+start-up half steps are given the residual u_tt = a_saved / 2 (with the
+physical Jacobian), whose backward difference is exactly a_saved: the
+resumed steps then repeat the uninterrupted ones to round-off.
+
 Factorisation reuse: with a fixed step the effective Jacobian K(u) + a_shift M
 is dominated by a_shift M and changes little, so the LU factorisation is
 lagged (``refactor_every`` Jacobian evaluations; PETSc's persistent lagged
@@ -23,11 +32,13 @@ from typing import Callable
 
 import numpy as np
 import ufl
+from ufl.algorithms import expand_derivatives
 from petsc4py import PETSc
 
 from forms import residual
 from forms.inertia import Inertia
 from workbench import compat
+from workbench.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
 from workbench.discretisation import Discretisation
 from workbench.failures import StudyFailure
 from workbench.nonlinear import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
@@ -56,6 +67,29 @@ class DynamicsSettings:
 
 
 @dataclass(frozen=True)
+class DynamicsState:
+    """What restarts TSALPHA2 exactly: this rank's owned u, u_t, u_tt (nondimensional), time, step and time step."""
+
+    step: int
+    time: float
+    time_step: float
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
+    """(alpha_m, alpha_f, gamma, beta) of generalised-alpha for spectral radius rho_inf (PETSc's TSAlpha2SetRadius)."""
+    alpha_m = (2 - rho_inf) / (1 + rho_inf)
+    alpha_f = 1 / (1 + rho_inf)
+    return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f, 0.25 * (1 + alpha_m - alpha_f) ** 2
+
+
+#: Largest rho_inf whose first step determines the acceleration well (at 1 the two update equations coincide).
+MAX_TRACKED_RHO_INF = 0.99
+
+
+@dataclass(frozen=True)
 class StepState:
     """What a monitor sees after an accepted step."""
 
@@ -70,7 +104,13 @@ class StepState:
 class Elastodynamics:
     """TSALPHA2 on the declared terms plus inertia, from a given displacement at rest."""
 
-    def __init__(self, disc: Discretisation, terms: tuple, settings: DynamicsSettings, timings: Timings):
+    def __init__(self, disc: Discretisation, terms: tuple, settings: DynamicsSettings, timings: Timings,
+                 rate_terms: Callable[[object, object], tuple] | None = None):
+        """``rate_terms(velocity, acceleration)`` builds the terms that need u_t or u_tt (liquid, viscosity).
+
+        Volume-coupled terms among them (gas, liquid; workbench.coupling) are
+        updated before each residual and add their rank-one parts to the
+        Jacobian, solved by GMRES on the LU of the sparse part."""
         self.disc = disc
         self.settings = settings
         self.timings = timings
@@ -80,10 +120,16 @@ class Elastodynamics:
         self.acceleration = compat.function(V, "acceleration")
         self.inertia = Inertia(self.acceleration)
         self._shift_a = compat.constant(disc.shell.mesh, 1.0)
+        self._shift_v = compat.constant(disc.shell.mesh, 0.0)
         start = time.perf_counter()
-        form = residual((*terms, self.inertia), disc.ctx)
+        self.terms = (*terms, *(rate_terms(self.velocity, self.acceleration) if rate_terms else ()), self.inertia)
+        form = residual(self.terms, disc.ctx)
         du = ufl.TrialFunction(V)
         jacobian = ufl.derivative(form, self.u, du) + self._shift_a * ufl.derivative(form, self.acceleration, du)
+        viscous = expand_derivatives(ufl.derivative(form, self.velocity, du))
+        if not viscous.empty():
+            jacobian += self._shift_v * viscous
+        self.coupling = GlobalCoupling(self.terms, disc)
         self._residual = compat.compile_form(form)
         self._jacobian = compat.compile_form(jacobian)
         self.kinetic = compat.compile_form(self.inertia.kinetic_energy(disc.ctx, self.velocity))
@@ -91,6 +137,9 @@ class Elastodynamics:
         timings.compile += time.perf_counter() - start
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
+        self._start_acceleration = None  # set while a resumed run's start-up half steps are solved
+        self._startup_calls = 0
+        self.acceleration_state = None  # u_tt of the last step, when tracked
         self.ts = self._make_ts()
 
     def _make_ts(self) -> PETSc.TS:
@@ -107,7 +156,11 @@ class Elastodynamics:
             options.setValue(f"{prefix}snes_lag_jacobian_persists", True)
         ts.setType("alpha2")
         ts.setI2Function(self._assemble_residual, self._b)
-        ts.setI2Jacobian(self._assemble_jacobian, self._A)
+        if self.coupling:
+            self._operator = LowRankOperator(self._A)
+            ts.setI2Jacobian(self._assemble_jacobian, self._operator.as_matrix(), self._A)
+        else:
+            ts.setI2Jacobian(self._assemble_jacobian, self._A)
         ts.setTime(0.0)
         ts.setTimeStep(s.time_step)
         ts.setMaxTime(s.end_time)
@@ -117,7 +170,10 @@ class Elastodynamics:
         snes.setTolerances(rtol=s.newton.rtol, atol=s.newton.atol, stol=0.0, max_it=s.newton.max_iterations)
         ts.setFromOptions()
         ksp = snes.getKSP()
-        s.newton.linear_solver.configure(ksp)
+        if self.coupling:
+            configure_low_rank_ksp(ksp, s.newton.linear_solver)
+        else:
+            s.newton.linear_solver.configure(ksp)
         return ts
 
     def _sync(self, U: PETSc.Vec, V: PETSc.Vec, A: PETSc.Vec) -> None:
@@ -126,33 +182,128 @@ class Elastodynamics:
             function.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
     def _assemble_residual(self, ts, t, U, V, A, F) -> None:
+        if self._start_acceleration is not None:
+            self._startup_calls += 1  # every residual call of a resumed run's first step; the first four start it up
+            if self._startup_calls <= 4:
+                self._startup_residual(t, A, F)
+                return
         start = time.perf_counter()
         self._sync(U, V, A)
+        if self.coupling:
+            self.coupling.update(t)
         compat.assemble_residual(F, self._residual, self._jacobian, self.disc.bcs, U)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
 
     def _assemble_jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P) -> None:
+        if self._start_acceleration is not None and self._startup_calls <= 4:
+            return  # the start-up half steps keep the Jacobian assembled for them in _resume
         start = time.perf_counter()
         self._sync(U, V, A)
         self._shift_a.value = shift_a
-        compat.assemble_jacobian(J, self._jacobian, self.disc.bcs)
+        self._shift_v.value = shift_v
+        compat.assemble_jacobian(P, self._jacobian, self.disc.bcs)
+        if self.coupling:
+            self.coupling.update(t)
+            self._operator.pairs = self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
 
-    def run(self, on_step: Callable[[StepState], None], describe_failure_hint: str = "") -> int:
-        """Integrate from the current u at rest to end_time; returns the number of steps."""
+    def _startup_residual(self, t: float, A: PETSc.Vec, F: PETSc.Vec) -> None:
+        """Residual of a resumed run's two start-up half steps: J (u_tt - a_saved / 2) / shift, linear, so one
+        Newton iteration each; their backward-difference acceleration is then a_saved exactly."""
+        half = 0.5 if self._startup_calls <= 2 else 1.0
+        expected = self._resumed_at + half * self.settings.time_step
+        if abs(t - expected) > 1e-9 * max(1.0, abs(expected)):
+            self._startup_problem = (f"unexpected TSALPHA2 start-up stage at t = {t:.9g} (expected {expected:.9g}, "
+                                     f"residual call {self._startup_calls})")
+        work = A.copy()
+        work.axpy(-0.5, self._start_acceleration)
+        work.scale(1.0 / self._startup_shift)
+        self._A.mult(work, F)
+
+    def _lag_jacobian(self, lag: bool) -> None:
+        """Switch the lagged Jacobian off (a resumed run's first step) or back on."""
+        if not self.settings.lags_jacobian:
+            return
+        prefix = self.ts.getOptionsPrefix()
+        options = PETSc.Options()
+        options.setValue(f"{prefix}snes_lag_jacobian", self.settings.refactor_every if lag else 1)
+        options.setValue(f"{prefix}snes_lag_jacobian_persists", lag)
+        self.ts.getSNES().setFromOptions()
+
+    def _resume(self, state: DynamicsState, U: PETSc.Vec, V: PETSc.Vec) -> None:
+        """Load ``state`` into U, V and the tracked acceleration; prepare the exact start-up of the first step."""
+        U.array[:] = state.u
+        V.array[:] = state.v
+        self.acceleration_state = U.duplicate()
+        self.acceleration_state.array[:] = state.a
+        self._start_acceleration = self.acceleration_state.copy()
+        self._startup_calls = 0
+        self._startup_problem = None
+        self._resumed_at = state.time
+        self._startup_shift = 8.0 / state.time_step ** 2  # backward Euler on half steps: 2 / (dt / 2)^2
+        self._sync(U, V, self.acceleration_state)
+        self._shift_a.value = self._startup_shift
+        compat.assemble_jacobian(self._A, self._jacobian, self.disc.bcs)
+        self.ts.setTimeStep(state.time_step)
+        self._lag_jacobian(False)
+
+    def _track(self, previous: tuple[PETSc.Vec, PETSc.Vec], U: PETSc.Vec, V: PETSc.Vec, h: float) -> None:
+        """The acceleration after a step of size h from the generalised-alpha update (previous = u, u_t before it).
+
+        The first step of a fresh run solves the two update equations for both accelerations (well posed
+        for rho_inf < 1); later steps use u_t1 = u_t0 + h ((1 - gamma) a0 + gamma a1).
+        """
+        _, _, gamma, beta = alpha_parameters(self.settings.rho_inf)
+        X0, V0 = previous
+        dV = V.copy()
+        dV.axpy(-1.0, V0)
+        dV.scale(1.0 / h)
+        if self.acceleration_state is None:
+            dX = U.copy()
+            dX.axpy(-1.0, X0)
+            dX.axpy(-h, V0)
+            dX.scale(1.0 / h ** 2)
+            dX.scale(1 - gamma)
+            dX.axpy(-(0.5 - beta), dV)
+            dX.scale(1.0 / ((1 - gamma) * beta - gamma * (0.5 - beta)))
+            self.acceleration_state = dX
+        else:
+            dV.axpy(-(1 - gamma), self.acceleration_state)
+            dV.scale(1.0 / gamma)
+            self.acceleration_state = dV
+        U.copy(X0)
+        V.copy(V0)
+
+    def state(self) -> DynamicsState:
+        """The state after the last step (needs ``run(track=True)`` or a resumed run)."""
+        return DynamicsState(step=self._step, time=self._time, time_step=self.ts.getTimeStep(),
+                             u=self.u.vector.array.copy(), v=self.velocity.vector.array.copy(),
+                             a=self.acceleration_state.array.copy())
+
+    def run(self, on_step: Callable[[StepState], None], describe_failure_hint: str = "",
+            resume: DynamicsState | None = None, track: bool = False) -> int:
+        """Integrate to end_time from the current u at rest, or from ``resume``; returns the last step number.
+
+        ``track`` keeps the acceleration for ``state()`` (checkpoints; fixed steps, rho_inf <= 0.99).
+        """
         s = self.settings
         U = self.u.vector.copy()
         V = U.duplicate()
         V.set(0.0)
-        self.velocity.vector.set(0.0)
+        step, t = 0, 0.0
+        if resume is not None:
+            self._resume(resume, U, V)
+            step, t = resume.step, resume.time
+        track = track or resume is not None
+        V.copy(self.velocity.vector)
         self.ts.setSolution2(U, V)
+        self.ts.setTime(t)
+        previous = (U.copy(), V.copy()) if track else None
         if s.adaptive:
             scale = max(U.norm(PETSc.NormType.NORM_INFINITY), 1e-300)
             self.ts.setTolerances(rtol=s.tolerance, atol=s.tolerance * scale)
-        step = 0
-        t = 0.0
         while t < s.end_time * (1 - 1e-12):
             start = time.perf_counter()
             assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
@@ -182,8 +333,17 @@ class Elastodynamics:
                     f"study.rho_inf < 1 to damp unresolved modes, a smaller study.refactor_every, or study.time_adapt = \"basic\""
                     + (f"; {describe_failure_hint}" if describe_failure_hint else "")
                 )
+            if self._start_acceleration is not None:
+                if self._startup_problem:
+                    raise DynamicsError(f"the restart from t = {t:.6g} (step {step}) was not exact: "
+                                        f"{self._startup_problem}; rerun without --resume")
+                self._start_acceleration = None
+                self._lag_jacobian(True)
+            if track:
+                self._track(previous, U, V, self.ts.getTime() - t)
             step += 1
             t = self.ts.getTime()
+            self._step, self._time = step, t
             elapsed = time.perf_counter() - start
             self.timings.solve += elapsed - (self.timings.assemble_residual + self.timings.assemble_jacobian - assembly_before)
             on_step(StepState(step, t, snes.getIterationNumber(), snes.getLinearSolveIterations(), min_det, elapsed))

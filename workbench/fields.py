@@ -10,8 +10,10 @@ which keeps true P2 cells.
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+import h5py
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -65,6 +67,38 @@ class FieldWriter:
         if self.vtk_too:
             self._vtk = compat.vtk_file(comm, str(self.directory / f"{self.name}.pvd"))
             names.append(f"{self.name}.pvd")
+        return names
+
+    def resume(self, after: float, step: int) -> list[str]:
+        """Continue the series of a resumed run: drop the snapshots later than time ``after`` (written after the
+        checkpoint) from the XDMF file and their data from the HDF5 file, so appending again duplicates no time.
+        A VTK series cannot be cut: it continues in a new ``<name>.from_step<N>.pvd``. Returns the file names."""
+        comm = self.disc.comm
+        path = self.directory / f"{self.name}.xdmf"
+        if comm.rank == 0:
+            ElementTree.register_namespace("xi", "http://www.w3.org/2001/XInclude")
+            tree = ElementTree.parse(path)
+            dropped = []
+            for series in tree.getroot().iter("Grid"):
+                if series.get("CollectionType") != "Temporal":
+                    continue
+                for grid in list(series):
+                    if float(grid.find("Time").get("Value")) > after * (1 + 1e-12) + 1e-300:
+                        series.remove(grid)
+                        dropped += [item.text.split(":", 1)[1] for item in grid.iter("DataItem")]
+            tmp = path.with_name(f".{path.name}.tmp")
+            tree.write(tmp, xml_declaration=True, encoding="utf-8")
+            with h5py.File(self.directory / f"{self.name}.h5", "a") as h5:
+                for dataset in dropped:
+                    if dataset in h5:
+                        del h5[dataset]
+            tmp.replace(path)
+        comm.barrier()
+        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
+        if self.vtk_too:
+            vtk_name = f"{self.name}.from_step{step}.pvd"
+            self._vtk = compat.vtk_file(comm, str(self.directory / vtk_name))
+            names.append(vtk_name)
         return names
 
     def append(self, time: float, functions: list | None = None) -> None:

@@ -91,6 +91,16 @@ class History:
     def column(self, key: str) -> np.ndarray:
         return np.array([row[key] for row in self.rows])
 
+    def restore(self, last_step: int) -> None:
+        """Reload the rows written so far (a resumed run) up to and including ``last_step``, and rewrite the files."""
+        with open(self.csv_path, newline="") as handle:
+            keys = next(csv.reader(handle))
+        with h5py.File(self.h5_path, "r") as h5:
+            columns = {key: h5[key][()] for key in keys}
+        count = int(np.searchsorted(columns["step"], last_step, side="right"))
+        self.rows = [{key: columns[key][i].item() for key in keys} for i in range(count)]
+        self.flush()
+
     def flush(self) -> None:
         if self.comm.rank != 0 or not self.rows:
             return
@@ -110,10 +120,11 @@ class History:
 class RunOutput:
     """The output directory of one run."""
 
-    def __init__(self, directory: Path, comm: MPI.Comm, quiet: bool = False):
+    def __init__(self, directory: Path, comm: MPI.Comm, quiet: bool = False, resume: bool = False):
         self.directory = Path(directory)
         self.comm = comm
-        if comm.rank == 0:
+        self.resume = resume  # continue the run in directory from its checkpoint: keep its files
+        if comm.rank == 0 and not resume:
             if self.directory.exists() and any(self.directory.iterdir()):
                 previous = self.directory.with_name(self.directory.name + ".previous")
                 shutil.rmtree(previous, ignore_errors=True)

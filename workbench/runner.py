@@ -8,7 +8,7 @@ from types import ModuleType
 
 from mpi4py import MPI
 
-from workbench.failures import StudyFailure
+from workbench.failures import Interrupted, StudyFailure
 from workbench.outputs import RunOutput, provenance
 from workbench.scene import Scene
 
@@ -27,10 +27,12 @@ def scene_numbers(scene: Scene) -> dict:
     return {key: value for key, value in numbers.items() if value is not None}
 
 
-def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None) -> int:
-    """Run ``scene`` into ``directory``; 0 on success, 1 if the study failed (summary says why)."""
+def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None,
+              resume: bool = False) -> int:
+    """Run ``scene`` into ``directory`` (``resume``: continue it from its checkpoint); 0 on success, 1 if the
+    study failed, 3 if it was interrupted by SIGTERM after a checkpoint (the summary says why)."""
     start = time.perf_counter()
-    out = RunOutput(directory, comm, quiet=quiet)
+    out = RunOutput(directory, comm, quiet=quiet, resume=resume)
     out.write_text("resolved_scene.toml", scene.to_toml())
     out.write_json("provenance.json", provenance(comm, argv))
     out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
@@ -41,8 +43,10 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
         status = 0
     except StudyFailure as error:
         summary.update({"converged": False, "failure": str(error)})
+        if isinstance(error, Interrupted):
+            summary["interrupted"] = True
         out.log(f"error: {error}")
-        status = 1
+        status = 3 if isinstance(error, Interrupted) else 1
     summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")

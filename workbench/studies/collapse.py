@@ -7,21 +7,30 @@ collapse time is the first time the surface-mean inner radius returns to
 its stress-free value. References: the linear pi / (2 omega_1), omega_1 the
 lowest root of det M(i omega) (2.154), and the nonlinear 1D radial
 elastodynamics of the same energy at the same load.
+
+With effects (gas, liquid, surface tension, ambient pressure, viscosity,
+ultrasound; workbench/effects.py) the shell oscillates about the rest state
+those effects hold it in, the collapse time is the first return to that
+state's radius, and the reference is the linear shell-gas-liquid breathing
+root (references/bubble.py; its imaginary part is the decay rate).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from workbench import compat, plots
-from workbench.dynamics import DynamicsError, DynamicsSettings, Elastodynamics, StepState
+from workbench import compat, effects, plots
+from workbench.checkpoint import Checkpointing
+from workbench.dynamics import MAX_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
 from workbench.fields import FieldWriter
 from workbench.outputs import RunOutput
 from workbench.quantities import Measures
 from workbench.references import breathing, radial, radial_dynamics
-from workbench.signals import oscillation_metrics
+from workbench.references.bubble import breathing_frequency as bubble_root
+from workbench.signals import damped_oscillation_fit, oscillation_metrics
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
 
@@ -29,13 +38,28 @@ METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displace
 
 
 MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
+EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension", "liquid", "ultrasound", "shell_viscosity")
+CHECKPOINTS = True  # output.checkpoint_every and `workbench run --resume`
 
 
 def validate(scene: Scene) -> None:
     """The inflated initial state must exist: inner pressure only, below the limit pressure."""
     inflation.require_inner_pressure_only(scene)
     inflation.check_below_limit(scene)
+    check_checkpoints(scene)
+
+
+def check_checkpoints(scene: Scene) -> None:
+    """Checkpoints restart exactly only with fixed steps and rho_inf <= 0.99 (the acceleration must be recoverable)."""
+    if not scene.output.checkpoint_every:
+        return
+    if scene.study.time_adapt != "none":
+        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need fixed time steps "
+                         f"(study.time_adapt = \"none\"); an adaptive step's error history is not restartable")
+    if scene.study.rho_inf > MAX_TRACKED_RHO_INF:
+        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need study.rho_inf <= "
+                         f"{MAX_TRACKED_RHO_INF} (now {scene.study.rho_inf}); at 1 the first step does not determine "
+                         f"the acceleration a restart needs")
 
 
 def time_settings(scene: Scene, omega_1: float) -> tuple[float, float]:
@@ -67,26 +91,43 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """The collapse study; returns its part of summary.json."""
     comm, log = out.comm, out.log
     nu, ratio, p_hat = scene.material.poisson_ratio, scene.outer_ratio, scene.pressure_ratio
-    omega_1 = breathing.breathing_frequency(ratio, nu)
+    bubble = effects.bubble_reference(scene) if scene.effects_active else None
+    root = bubble_root(bubble) * scene.time_scale if bubble else complex(breathing.breathing_frequency(ratio, nu))
+    omega_1 = root.real
     dt, end = time_settings(scene, omega_1)
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * scene.time_scale * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {scene.time_scale:.4g} s)")
-    motion = radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
-    log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}")
+    motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
+    if motion:
+        log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}")
+    else:
+        log(f"with {', '.join(scene.effects_active)}: the linear reference is the shell-gas-liquid breathing root "
+            f"(references/bubble.py); no 1D nonlinear reference")
 
     problem = inflation.setup(scene, comm, log)
-    log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
-    problem.ramp(log)
+    checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
+    resume = checkpoints.read() if out.resume else None
+    if resume is None:
+        log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
+        problem.ramp(log)
+    else:
+        log(f"resuming from the checkpoint at step {resume.step}, t = {resume.time:.6g} (the history is cut there)")
     disc = problem.disc
     settings = dynamics_settings(scene, dt, end)
-    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
+    rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(scene, disc, velocity, acceleration)) \
+        if scene.effects_active else None
+    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
     measures = Measures(disc)
     strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
     copies = disc.sector_copies
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
     history = out.history()
     writer = FieldWriter(disc, problem.material, out.directory) if scene.output.fields else None
-    files = writer.start() if writer else []
+    if resume is None:
+        files = writer.start() if writer else []
+    else:
+        history.restore(resume.step)
+        files = writer.resume(resume.time, resume.step) if writer else []
     every = scene.output.snapshot_every
 
     def record(step: int, t: float, iterations: int) -> None:
@@ -105,14 +146,16 @@ def run(scene: Scene, out: RunOutput) -> dict:
         if writer and (step == 0 or (every and step % every == 0)):
             writer.append(t)
 
-    record(0, 0.0, 0)
+    if resume is None:
+        record(0, 0.0, 0)
     reuse = f"LU reused for {settings.refactor_every} Newton iterations" if settings.lags_jacobian else "LU every iteration"
     log(f"released: integrating to t = {end:.4g} by generalised-alpha (rho_inf = {settings.rho_inf}, "
         f"{'adaptive step from' if settings.adaptive else 'fixed step'} {dt:.4g}, {reuse})")
-    next_report = [0.1 * end]
+    next_report = [0.1 * end * (math.floor(resume.time / (0.1 * end) + 1e-9) + 1) if resume else 0.1 * end]
 
     def on_step(state: StepState) -> None:
         record(state.step, state.time, state.newton_iterations)
+        checkpoints.after_step(dynamics)
         if state.time >= next_report[0] * (1 - 1e-9):
             next_report[0] += 0.1 * end
             row = history.rows[-1]
@@ -121,7 +164,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
                 f"{state.newton_iterations} Newton its, {state.seconds:.2f} s/step")
 
     try:
-        steps = dynamics.run(on_step, "for a load near the limit pressure the motion is large; try more steps per period")
+        with checkpoints:
+            steps = dynamics.run(on_step, "for a load near the limit pressure the motion is large; try more steps per period",
+                                 resume=resume, track=checkpoints.enabled)
     finally:
         if writer:
             writer.close()
@@ -130,7 +175,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
 
     t = history.column("time")
     energy = history.column("total_energy")
-    metrics = oscillation_metrics(t, history.column("inner_radial_displacement"), history.column("outer_radial_displacement"))
+    rest = rest_displacements(scene)
+    inner = history.column("inner_radial_displacement") - rest[0]
+    metrics = oscillation_metrics(t, inner, history.column("outer_radial_displacement") - rest[1])
     if metrics["collapse_time"] is None:
         raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before the inner face returned to its stress-free "
                             f"radius; raise study.end_periods (now {scene.study.end_periods})")
@@ -146,26 +193,53 @@ def run(scene: Scene, out: RunOutput) -> dict:
         **metrics,
         "collapse_time_s": metrics["collapse_time"] * scene.time_scale,
         "period_s": metrics["period"] * scene.time_scale if metrics["period"] is not None else None,
-        "energy_drift": float(np.max(np.abs(energy - energy[0])) / energy[0]),
+        # with effects the shell exchanges work with the gas, liquid and ambient: its own energy is not conserved
+        "energy_drift": None if bubble else float(np.max(np.abs(energy - energy[0])) / energy[0]),
         "initial_strain_energy_j": energy[0] * energy_scale,
         "max_inner_spread": float(spread.max()),
         "steps": steps,
         "time_step": dt,
     }
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
-    radial_1d = {key: getattr(motion, key) for key in METRICS}
-    reference = {"linear": linear, "radial_1d": radial_1d}
-    error = {
-        "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
-        "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS},
-    }
-    log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
-        f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
-        f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
+    if bubble:
+        linear["decay_rate"] = root.imag
+        results["decay_rate"] = fitted_decay_rate(t, inner, log) if root.imag else None
+        reference = {"bubble_linear": linear}
+        error = {"bubble_linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period", "decay_rate")}}
+        log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns) from the rest "
+            f"state: linear shell-gas-liquid {linear['collapse_time']:.6g} (error {error['bubble_linear']['collapse_time']:.2e})")
+    else:
+        radial_1d = {key: getattr(motion, key) for key in METRICS}
+        reference = {"linear": linear, "radial_1d": radial_1d}
+        error = {
+            "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
+            "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS},
+        }
+        log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
+            f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
+            f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
     if scene.output.plots and comm.rank == 0:
         files += plots.collapse_plots(out.directory, scene, history, motion, linear,
                                       radial.linear_inflation(p_hat, ratio, nu))
-    return study_summary(problem, results, reference, error, files)
+    return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
+
+
+def rest_displacements(scene: Scene) -> tuple[float, float]:
+    """(inner, outer) radial displacement / R_I of the rest state the shell oscillates about: 0 in vacuum;
+    with effects, the 1D equilibrium under them (ambient, gas and Laplace pressures) without the load."""
+    if not scene.effects_active:
+        return 0.0, 0.0
+    state = inflation.references(dataclasses.replace(scene, load=dataclasses.replace(scene.load, inner_pressure=0.0)))[1]
+    return state.inner_displacement, state.outer_displacement
+
+
+def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | None:
+    """The decay rate (1/gamma) of a damped cosine fitted to the displacement about rest, or None if too short."""
+    try:
+        return damped_oscillation_fit(t, displacement)["decay_rate"]
+    except ValueError as reason:
+        log(f"note: no decay rate: {reason}; raise study.end_periods")
+        return None
 
 
 def _relative(value: float | None, reference: float | None) -> float | None:

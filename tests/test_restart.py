@@ -1,0 +1,139 @@
+"""Checkpoint and restart of the collapse study: SIGKILL then --resume = uninterrupted, SIGTERM, refusals."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import time
+import xml.etree.ElementTree as ElementTree
+
+import h5py
+import pytest
+
+from conftest import REPO, WORKBENCH, command
+
+COLLAPSE = REPO / "runs" / "collapse.toml"
+#: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
+SETS = ["geometry.mesh_size=1.5e-7", "study.load_steps=2", "study.end_periods=0.3", "output.plots=false",
+        "output.checkpoint_every=5", "output.snapshot_every=4"]
+
+
+def _args(out, *extra):
+    args = ["run", str(COLLAPSE), "--out", str(out), "--quiet"]
+    for item in SETS:
+        args += ["--set", item]
+    return args + list(extra)
+
+
+def _start(out) -> subprocess.Popen:
+    return subprocess.Popen(WORKBENCH + _args(out), cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_checkpoint(out, step: int, process: subprocess.Popen) -> dict:
+    path = out / "checkpoint" / "latest.json"
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if path.is_file():
+            meta = json.loads(path.read_text())
+            if meta["step"] >= step:
+                return meta
+        time.sleep(0.02)
+    raise AssertionError(f"no checkpoint at step {step} (exit status {process.poll()})")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("restart") / "full"
+    result = command(_args(out))
+    assert result.returncode == 0, result.stderr
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def _history_steps(out) -> list[int]:
+    with open(out / "history.csv", newline="") as handle:
+        return [int(row["step"]) for row in csv.DictReader(handle)]
+
+
+def _series_times(out) -> dict[str, list[float]]:
+    """Times of each field's XDMF series; every HDF5 dataset they name must exist."""
+    root = ElementTree.parse(out / "fields.xdmf").getroot()
+    series = {}
+    with h5py.File(out / "fields.h5", "r") as h5:
+        for grid in root.iter("Grid"):
+            if grid.get("CollectionType") == "Temporal":
+                series[grid.get("Name")] = [float(g.find("Time").get("Value")) for g in grid]
+                for item in grid.iter("DataItem"):
+                    assert item.text.split(":", 1)[1] in h5
+    return series
+
+
+def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterrupted):
+    """Killed (SIGKILL) after the checkpoint of step 15 and resumed: the collapse time of the uninterrupted run.
+
+    The restart is exact to round-off (measured 8e-14; the acceptance asks 1e-6):
+    TSALPHA2's acceleration is restored, not re-estimated (a naive restart from
+    u and u_t alone is 1e-4 off after five steps). The history has every step
+    once, and the field series are valid and continued without duplicated times.
+    """
+    full_out, full_summary = uninterrupted
+    out = tmp_path / "killed"
+    process = _start(out)
+    _wait_for_checkpoint(out, 15, process)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (out / "summary.json").exists()
+    result = command(_args(out, "--resume"))
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["results"]["collapse_time"] == pytest.approx(full_summary["results"]["collapse_time"], rel=1e-6)
+    assert summary["results"]["period"] == full_summary["results"]["period"]  # both None or equal
+    assert summary["results"]["energy_drift"] == pytest.approx(full_summary["results"]["energy_drift"], rel=1e-6)
+    assert _history_steps(out) == list(range(31))
+    resumed, full = _series_times(out), _series_times(full_out)
+    assert resumed.keys() == full.keys() and len(resumed) == 4
+    for name, times in resumed.items():
+        assert times == pytest.approx(full[name], rel=1e-12)
+        assert all(b > a for a, b in zip(times, times[1:]))  # no duplicated time
+
+
+def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted):
+    """SIGTERM (a batch system's warning) makes the run checkpoint its current step and exit with status 3.
+
+    The summary says it was interrupted, holds no results and tells how to
+    resume; --resume then finishes with the uninterrupted collapse time.
+    """
+    out = tmp_path / "term"
+    process = _start(out)
+    _wait_for_checkpoint(out, 5, process)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 3, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["converged"] is False and "results" not in summary
+    assert "--resume" in summary["failure"] and "SIGTERM" in summary["failure"]
+    stopped = json.loads((out / "checkpoint" / "latest.json").read_text())["step"]
+    assert _history_steps(out) == list(range(stopped + 1))  # the checkpoint is of the last recorded step
+    result = command(_args(out, "--resume"))
+    assert result.returncode == 0, result.stderr
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed["results"]["collapse_time"] == pytest.approx(uninterrupted[1]["results"]["collapse_time"], rel=1e-6)
+
+
+def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):
+    """--resume without a checkpoint, with another rank count, or with another scene: exit 2, one line naming why.
+
+    Also refused before any work: checkpoints with rho_inf = 1 (the acceleration
+    a restart needs is not determined) or with an adaptive step.
+    """
+    result = command(_args(tmp_path / "none", "--resume"))
+    assert result.returncode == 2 and "no checkpoint" in result.stderr
+    done = uninterrupted[0]
+    result = command(_args(done, "--resume"), ranks=2)
+    assert result.returncode == 2 and "mpirun -n 1" in result.stderr
+    result = command(_args(done, "--resume", "--set", "study.end_periods=0.4"))
+    assert result.returncode == 2 and "study.end_periods" in result.stderr
+    for setting, words in (("study.rho_inf=1.0", "rho_inf <= 0.99"), ("study.time_adapt=basic", "fixed time steps")):
+        result = command(["check", str(COLLAPSE), "--set", "output.checkpoint_every=5", "--set", setting])
+        assert result.returncode == 2 and words in result.stderr
