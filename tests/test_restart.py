@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import time
@@ -13,6 +14,9 @@ import h5py
 import pytest
 
 from conftest import REPO, WORKBENCH, command
+
+MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
@@ -27,8 +31,10 @@ def _args(out, *extra):
     return args + list(extra)
 
 
-def _start(out) -> subprocess.Popen:
-    return subprocess.Popen(WORKBENCH + _args(out), cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+def _start(out, ranks: int = 1) -> subprocess.Popen:
+    prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
+    return subprocess.Popen(prefix + WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _wait_for_checkpoint(out, step: int, process: subprocess.Popen) -> dict:
@@ -57,25 +63,31 @@ def _history_steps(out) -> list[int]:
 
 
 def _series_times(out) -> dict[str, list[float]]:
-    """Times of each field's XDMF series; every HDF5 dataset they name must exist."""
-    root = ElementTree.parse(out / "fields.xdmf").getroot()
-    series = {}
-    with h5py.File(out / "fields.h5", "r") as h5:
-        for grid in root.iter("Grid"):
-            if grid.get("CollectionType") == "Temporal":
-                series[grid.get("Name")] = [float(g.find("Time").get("Value")) for g in grid]
-                for item in grid.iter("DataItem"):
-                    assert item.text.split(":", 1)[1] in h5
+    """Times of each field's XDMF series, over fields.xdmf and its continuations fields.from_step<N>.xdmf;
+    every HDF5 dataset they name must exist, and each continuation has its own mesh."""
+    series: dict[str, list[float]] = {}
+    for path in sorted(out.glob("fields*.xdmf"), key=lambda p: (len(p.name), p.name)):
+        root = ElementTree.parse(path).getroot()
+        with h5py.File(path.with_suffix(".h5"), "r") as h5:
+            assert "Mesh/mesh/geometry" in h5
+            for grid in root.iter("Grid"):
+                if grid.get("CollectionType") == "Temporal":
+                    series.setdefault(grid.get("Name"), []).extend(float(g.find("Time").get("Value")) for g in grid)
+                    for item in grid.iter("DataItem"):
+                        assert item.text.split(":", 1)[1] in h5
     return series
 
 
+@pytest.mark.mpi
 def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterrupted):
-    """Killed (SIGKILL) after the checkpoint of step 15 and resumed: the collapse time of the uninterrupted run.
+    """Killed (SIGKILL) after the checkpoint of step 15, resumed on two ranks: the uninterrupted serial collapse time.
 
-    The restart is exact to round-off (measured 8e-14; the acceptance asks 1e-6):
-    TSALPHA2's acceleration is restored, not re-estimated (a naive restart from
-    u and u_t alone is 1e-4 off after five steps). The history has every step
-    once, and the field series are valid and continued without duplicated times.
+    The restart is exact to round-off (measured 8e-14 serially, 3e-14 on two
+    ranks; the acceptance asks 1e-6): TSALPHA2's acceleration is restored, not
+    re-estimated (a naive restart from u and u_t alone is 1e-4 off after five
+    steps), and the values are matched to the dofs by coordinates, so another
+    rank count (or partition) resumes too. The history has every step once, and
+    the field series are valid and continued without duplicated times.
     """
     full_out, full_summary = uninterrupted
     out = tmp_path / "killed"
@@ -84,7 +96,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not (out / "summary.json").exists()
-    result = command(_args(out, "--resume"))
+    result = command(_args(out, "--resume"), ranks=2)
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["results"]["collapse_time"] == pytest.approx(full_summary["results"]["collapse_time"], rel=1e-6)
@@ -98,31 +110,35 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
         assert all(b > a for a, b in zip(times, times[1:]))  # no duplicated time
 
 
-def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted):
-    """SIGTERM (a batch system's warning) makes the run checkpoint its current step and exit with status 3.
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ranks):
+    """SIGTERM (a batch system's warning; mpirun forwards it) makes the run checkpoint its current step and stop.
 
-    The summary says it was interrupted, holds no results and tells how to
-    resume; --resume then finishes with the uninterrupted collapse time.
+    Serially the exit status is 3; the summary says it was interrupted, holds
+    no results and tells how to resume; --resume on the same ranks then
+    finishes with the collapse time of the uninterrupted serial run (1e-6:
+    two ranks give the serial answer too).
     """
     out = tmp_path / "term"
-    process = _start(out)
+    process = _start(out, ranks)
     _wait_for_checkpoint(out, 5, process)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=300)
-    assert process.returncode == 3, stderr
+    assert process.returncode == 3 if ranks == 1 else process.returncode != 0, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["converged"] is False and "results" not in summary
     assert "--resume" in summary["failure"] and "SIGTERM" in summary["failure"]
     stopped = json.loads((out / "checkpoint" / "latest.json").read_text())["step"]
     assert _history_steps(out) == list(range(stopped + 1))  # the checkpoint is of the last recorded step
-    result = command(_args(out, "--resume"))
+    result = command(_args(out, "--resume"), ranks=ranks)
     assert result.returncode == 0, result.stderr
     resumed = json.loads((out / "summary.json").read_text())
     assert resumed["results"]["collapse_time"] == pytest.approx(uninterrupted[1]["results"]["collapse_time"], rel=1e-6)
 
 
 def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):
-    """--resume without a checkpoint, with another rank count, or with another scene: exit 2, one line naming why.
+    """--resume without a checkpoint or with another scene: exit 2, one line naming why.
 
     Also refused before any work: checkpoints with rho_inf = 1 (the acceleration
     a restart needs is not determined) or with an adaptive step.
@@ -130,8 +146,6 @@ def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):
     result = command(_args(tmp_path / "none", "--resume"))
     assert result.returncode == 2 and "no checkpoint" in result.stderr
     done = uninterrupted[0]
-    result = command(_args(done, "--resume"), ranks=2)
-    assert result.returncode == 2 and "mpirun -n 1" in result.stderr
     result = command(_args(done, "--resume", "--set", "study.end_periods=0.4"))
     assert result.returncode == 2 and "study.end_periods" in result.stderr
     for setting, words in (("study.rho_inf=1.0", "rho_inf <= 0.99"), ("study.time_adapt=basic", "fixed time steps")):

@@ -8,8 +8,9 @@ is written to a temporary name and renamed, and the previous checkpoint's
 files are deleted only after ``latest.json`` names the new one, so a kill at
 any moment leaves one complete checkpoint.
 
-A restart needs the same number of ranks (the same partition of the same
-mesh): anything else is refused with the rank count to use.
+A restart may use another number of ranks (or get another partition of the
+same mesh, which DOLFINx does not guarantee to repeat): values are matched to
+the dofs by their coordinates.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
+from scipy.spatial import cKDTree
 
 from workbench.dynamics import DynamicsState, Elastodynamics
 from workbench.failures import Interrupted, StudyFailure
@@ -41,8 +43,8 @@ def latest(directory: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def check_resumable(directory: Path, scene_toml: str, ranks: int) -> dict:
-    """Refuse (ValueError, one line) a --resume that cannot continue: no checkpoint, other scene, other rank count."""
+def check_resumable(directory: Path, scene_toml: str) -> dict:
+    """Refuse (ValueError, one line) a --resume that cannot continue: no checkpoint, or another scene."""
     directory = Path(directory)
     meta = latest(directory)
     if meta is None:
@@ -54,9 +56,6 @@ def check_resumable(directory: Path, scene_toml: str, ranks: int) -> dict:
         changed = sorted(key for key in old.keys() | new.keys() if old.get(key) != new.get(key))
         raise ValueError(f"{directory}: --resume: the scene differs from the checkpointed run's in "
                          f"{', '.join(changed)}; resume with the same scene and --set values")
-    if meta["ranks"] != ranks:
-        raise ValueError(f"{directory}: --resume: the checkpoint was written by {meta['ranks']} rank(s); resume it "
-                         f"with mpirun -n {meta['ranks']} (another rank count partitions the mesh differently)")
     return meta
 
 
@@ -97,19 +96,29 @@ class Checkpoints:
         self.comm.barrier()
 
     def read(self) -> DynamicsState:
-        """The newest checkpoint as this rank's state (collective); refuses another partition."""
+        """The newest checkpoint as this rank's state (collective), on any number of ranks and any partition.
+
+        Every rank's file is read and this rank's dofs are matched to the saved ones by their coordinates.
+        """
         meta = latest(self.directory.parent)
-        path = self._file(meta["step"], self.comm.rank)
-        problem = "" if path.is_file() else f"{path} is missing"
-        if not problem:
-            data = np.load(path)
-            if data["coordinates"].shape != self.coordinates.shape or not np.allclose(data["coordinates"], self.coordinates):
-                problem = "the mesh partition differs from the checkpoint's (same scene, same rank count needed)"
-        problems = self.comm.allgather(problem)
-        if any(problems):
-            raise CheckpointError(f"cannot resume from {self.directory}: {next(p for p in problems if p)}")
+        paths = [self._file(meta["step"], rank) for rank in range(meta["ranks"])]
+        missing = [str(path) for path in paths if not path.is_file()]
+        if missing:
+            raise CheckpointError(f"cannot resume from {self.directory}: {', '.join(missing)} missing")
+        saved = [np.load(path) for path in paths]
+        coordinates = np.concatenate([data["coordinates"] for data in saved])
+        distance, index = cKDTree(coordinates).query(self.coordinates)
+        scale = float(np.abs(coordinates).max())
+        worst = self.comm.allreduce(float(distance.max(initial=0.0)), op=MPI.MAX)
+        if worst > 1e-9 * scale:
+            raise CheckpointError(f"cannot resume from {self.directory}: its mesh is not this run's (a dof is "
+                                  f"{worst:.3g} from the nearest saved one); resume with the same scene")
+
+        def values(name: str) -> np.ndarray:
+            return np.concatenate([data[name].reshape(len(data["coordinates"]), -1) for data in saved])[index].ravel()
+
         return DynamicsState(step=meta["step"], time=meta["time"], time_step=meta["time_step"],
-                             u=data["u"].copy(), v=data["v"].copy(), a=data["a"].copy())
+                             u=values("u"), v=values("v"), a=values("a"))
 
 
 class Checkpointing:
@@ -155,4 +164,4 @@ class Checkpointing:
         if stop:
             raise Interrupted(f"interrupted by SIGTERM at t = {state.time:.6g} (step {state.step}); a checkpoint of "
                               f"that step is in {self.files.directory}: continue with `workbench run SCENE --out "
-                              f"{self.out.directory} --resume` on {self.out.comm.size} rank(s)")
+                              f"{self.out.directory} --resume` (on any number of ranks)")

@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if not getattr(study, "CHECKPOINTS", False):
                 raise ValueError(f"{args.scene}: --resume: study {scene.study.type!r} writes no checkpoints")
-            check_resumable(directory, scene.to_toml(), comm.size)
+            check_resumable(directory, scene.to_toml())
         except ValueError as error:
             say(f"error: {error}", sys.stderr)
             return 2

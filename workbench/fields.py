@@ -71,8 +71,10 @@ class FieldWriter:
 
     def resume(self, after: float, step: int) -> list[str]:
         """Continue the series of a resumed run: drop the snapshots later than time ``after`` (written after the
-        checkpoint) from the XDMF file and their data from the HDF5 file, so appending again duplicates no time.
-        A VTK series cannot be cut: it continues in a new ``<name>.from_step<N>.pvd``. Returns the file names."""
+        checkpoint) from ``<name>.xdmf`` and their data from ``<name>.h5``, and write the rest of the series to
+        ``<name>.from_step<N>.xdmf`` with its own mesh (a restart may partition the mesh differently, and an
+        XDMF series shares one node ordering). ParaView opens both; no time is in both. Returns the file names.
+        """
         comm = self.disc.comm
         path = self.directory / f"{self.name}.xdmf"
         if comm.rank == 0:
@@ -83,7 +85,7 @@ class FieldWriter:
                 if series.get("CollectionType") != "Temporal":
                     continue
                 for grid in list(series):
-                    if float(grid.find("Time").get("Value")) > after * (1 + 1e-12) + 1e-300:
+                    if float(grid.find("Time").get("Value")) > after * (1 + 1e-12):
                         series.remove(grid)
                         dropped += [item.text.split(":", 1)[1] for item in grid.iter("DataItem")]
             tmp = path.with_name(f".{path.name}.tmp")
@@ -94,12 +96,9 @@ class FieldWriter:
                         del h5[dataset]
             tmp.replace(path)
         comm.barrier()
-        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
-        if self.vtk_too:
-            vtk_name = f"{self.name}.from_step{step}.pvd"
-            self._vtk = compat.vtk_file(comm, str(self.directory / vtk_name))
-            names.append(vtk_name)
-        return names
+        earlier = [f"{self.name}.xdmf", f"{self.name}.h5"]
+        self.name = f"{self.name}.from_step{step}"
+        return earlier + self.start()
 
     def append(self, time: float, functions: list | None = None) -> None:
         """Add one snapshot at ``time`` (of ``functions`` if already interpolated); the file is closed again,
