@@ -101,3 +101,65 @@ def test_effect_a_study_does_not_simulate_is_refused():
     assert result.returncode == 2 and "[liquid]: study 'inflation' does not simulate this effect" in result.stderr
     result = command(["check", str(HEADLINE), "--set", "ultrasound.amplitude=1e4", "--set", "ultrasound.frequency=1e6"])
     assert result.returncode == 2 and "needs the [liquid] table" in result.stderr
+
+
+COLLAPSE = REPO / "runs" / "collapse.toml"
+IN_WATER_COLLAPSE = ["study.type=\"collapse\"", "output.fields=false"]
+
+
+def test_small_collapse_in_water_is_the_linear_mode(tmp_path):
+    """A small-amplitude collapse in water (gas inside) returns to rest at a quarter of the linear breathing period.
+
+    The liquid's wall pressure (Rayleigh-Plesset) is assembled from the
+    volume the outer face encloses and its rates, and its added mass enters
+    the time integrator's Jacobian as a rank-one term; the collapse time is
+    within 0.5 % of pi/(2 omega) of the shell-gas-liquid reference (measured
+    1.5e-4), 6.6 times the vacuum shell's.
+    """
+    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + ["load.inner_pressure=2000", "study.end_periods=0.6"], BUBBLE)
+    assert summary["converged"], summary.get("failure")
+    assert {"Liquid(outer)", "Gas(inner)"} <= set(summary["terms_built"])
+    assert "FollowerPressure(outer)" not in summary["terms_built"]  # the liquid carries the ambient pressure
+    assert summary["error"]["bubble_linear"]["collapse_time"] < 5e-3
+    assert summary["results"]["collapse_time_s"] == pytest.approx(22.9e-9, rel=0.01)
+
+
+def test_shell_viscosity_decay_rate(tmp_path):
+    """Kelvin-Voigt shell viscosity: the free breathing oscillation decays at the rate of the damped linear root.
+
+    eta_s = 5 mPa s on the thesis shell in vacuum gives a decay rate ~5 % of
+    the frequency; the rate fitted to 2.6 periods of the 3D oscillation is
+    within 2 % of Im(omega) of the viscoelastic frequency equation (measured
+    0.3 %), and the damped collapse time pi/2 + atan(delta/w) over w within 1 %.
+    """
+    summary = run_in_process(tmp_path, ["shell_viscosity.viscosity=0.005", "load.inner_pressure=2000",
+                                        "study.end_periods=2.6", "study.steps_per_period=60"], COLLAPSE)
+    assert summary["terms_built"] == ["NeoHookean", "ShellViscosity", "Inertia"]
+    error = summary["error"]["bubble_linear"]
+    assert error["decay_rate"] < 0.02
+    assert error["collapse_time"] < 0.01
+    assert summary["reference"]["bubble_linear"]["decay_rate"] > 0.04 * summary["reference"]["bubble_linear"]["breathing_frequency"]
+
+
+@pytest.mark.parametrize("ratio", [1.0, 1.3])
+def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
+    """Weak ultrasound (1 kPa) on the bubble in viscous water: the forced amplitude is the linear steady response.
+
+    Driven from rest at the breathing frequency and 30 % above it, the
+    forced part of the inner displacement (fitted with the free transient of
+    the damped linear root) matches |u(a)| of the linear forced response
+    within 2 % (measured 0.1 % at resonance); off resonance it is several
+    times smaller, so the check follows the resonance curve.
+    """
+    from workbench.references.bubble import breathing_frequency, forced_response
+    from workbench.scene import load_scene
+    from workbench.effects import bubble_reference
+
+    water = ["liquid.viscosity=1e-3", "load.inner_pressure=0", "ultrasound.amplitude=1000"]
+    bubble = bubble_reference(load_scene(BUBBLE, water + ["ultrasound.frequency=1e6"]))
+    frequency = ratio * breathing_frequency(bubble).real / (2 * math.pi)
+    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + water + [
+        f"ultrasound.frequency={frequency}", "study.end_periods=3", "study.steps_per_period=60"], BUBBLE)
+    assert summary["error"]["bubble_linear"]["forced_amplitude_m"] < 0.02
+    resonant = abs(forced_response(bubble, 2 * math.pi * frequency / ratio, 1000.0)[0])
+    assert summary["results"]["forced_amplitude_m"] < resonant * (1.0 if ratio == 1.0 else 0.5) * 1.02

@@ -89,22 +89,23 @@ def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonl
 
 
 def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear_static) -> list[str]:
-    """Inner and outer displacement against time (Figs 2.12-2.14) and the energy history."""
+    """Inner and outer displacement against time (Figs 2.12-2.14) and the energy history; ``motion`` (1D) may be None."""
     t = history.column("time")
     omega = linear["breathing_frequency"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True, gridspec_kw={"height_ratios": [3, 3, 2]})
-    faces = (("inner", motion.inner_displacement, linear_static.inner_displacement),
-             ("outer", motion.outer_displacement, linear_static.outer_displacement))
-    for ax, (face, reference, amplitude) in zip(axes, faces):
+    for ax, face in zip(axes, ("inner", "outer")):
         ax.plot(t, history.column(f"{face}_radial_displacement"), "-", color="tab:blue", lw=2, label="3D")
-        ax.plot(motion.t, reference, "--", color="k", lw=1.2, label="1D nonlinear")
+        if motion is not None:
+            ax.plot(motion.t, getattr(motion, f"{face}_displacement"), "--", color="k", lw=1.2, label="1D nonlinear")
+        amplitude = getattr(linear_static, f"{face}_displacement")
         ax.plot(t, amplitude * np.cos(omega * t), ":", color="tab:red", lw=1.5,
                 label="linear breathing mode, u_lin(0) cos(omega_1 t)")
         ax.axhline(0, color="grey", lw=0.5)
         ax.set_ylabel(f"{face} (r - R) / R_I")
         ax.grid(alpha=0.3)
     axes[0].axvline(linear["collapse_time"], color="tab:red", lw=0.8, ls=":", label="linear collapse time")
-    axes[0].axvline(motion.collapse_time, color="k", lw=0.8, ls="--", label="1D nonlinear collapse time")
+    if motion is not None:
+        axes[0].axvline(motion.collapse_time, color="k", lw=0.8, ls="--", label="1D nonlinear collapse time")
     axes[0].legend(fontsize=8)
     axes[2].semilogy(t, history.column("inner_spread"), color="tab:purple")
     axes[2].set_ylabel("RMS non-spherical\n(r - R) / R_I, inner")

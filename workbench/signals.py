@@ -62,3 +62,23 @@ def damped_oscillation_fit(t: np.ndarray, x: np.ndarray) -> dict:
     residual = float(np.sqrt(np.mean((model(t, *values) - x) ** 2)))
     return {"angular_frequency": frequency, "decay_rate": rate, "amplitude": amplitude, "phase": phase,
             "offset": offset, "rms_residual": residual}
+
+
+def forced_response_fit(t: np.ndarray, x: np.ndarray, drive: float, free: complex) -> dict:
+    """Amplitude and phase of the steady forced part of x(t) under a drive sin(drive t).
+
+    Linear least squares on x ~ A cos(drive t) + B sin(drive t) + e^(-delta t)
+    (C cos(w t) + D sin(w t)) + c, the transient being the free mode of
+    complex frequency ``free`` = w + i delta (known, e.g. from a linear
+    reference), so the forced amplitude can be read before the transient has
+    died out. Returns the amplitude hypot(A, B), the phase of the response
+    relative to sin(drive t), and the RMS residual.
+    """
+    w, delta = free.real, free.imag
+    decay = np.exp(-delta * t)
+    columns = np.column_stack([np.cos(drive * t), np.sin(drive * t), decay * np.cos(w * t), decay * np.sin(w * t),
+                               np.ones_like(t)])
+    coefficients, *_ = np.linalg.lstsq(columns, x, rcond=None)
+    a, b = coefficients[:2]
+    residual = float(np.sqrt(np.mean((columns @ coefficients - x) ** 2)))
+    return {"amplitude": float(np.hypot(a, b)), "phase": float(np.arctan2(a, b)), "rms_residual": residual}

@@ -30,7 +30,8 @@ from workbench.outputs import RunOutput
 from workbench.quantities import Measures
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
-from workbench.signals import damped_oscillation_fit, oscillation_metrics
+from workbench.references.bubble import forced_response as bubble_forced
+from workbench.signals import damped_oscillation_fit, forced_response_fit, oscillation_metrics
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
 
@@ -178,20 +179,22 @@ def run(scene: Scene, out: RunOutput) -> dict:
     rest = rest_displacements(scene)
     inner = history.column("inner_radial_displacement") - rest[0]
     metrics = oscillation_metrics(t, inner, history.column("outer_radial_displacement") - rest[1])
-    if metrics["collapse_time"] is None:
+    if not p_hat:  # driven from rest: no initial displacement, nothing collapses
+        metrics.update(collapse_time=None, outer_collapse_time=None, period=None)
+    if metrics["collapse_time"] is None and (p_hat or scene.ultrasound is None):
         raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before the inner face returned to its stress-free "
                             f"radius; raise study.end_periods (now {scene.study.end_periods})")
     if metrics["period"] is None:
         log("note: the run ended before a full period (needs about 1.3 periods); results.period is null")
     spread = history.column("inner_spread")
     amplitude = abs(history.rows[0]["inner_radial_displacement"])
-    if spread.max() > 0.01 * amplitude:
+    if amplitude and spread.max() > 0.01 * amplitude:
         log(f"note: non-spherical motion grew from {spread[0]:.2g} to {spread.max():.2g} R_I (RMS over the inner face), "
             f"{spread.max() / amplitude:.1%} of the initial displacement, growing while the shell is compressed (dynamic buckling), which the "
             f"1D reference cannot show")
     results = {
         **metrics,
-        "collapse_time_s": metrics["collapse_time"] * scene.time_scale,
+        "collapse_time_s": metrics["collapse_time"] * scene.time_scale if metrics["collapse_time"] is not None else None,
         "period_s": metrics["period"] * scene.time_scale if metrics["period"] is not None else None,
         # with effects the shell exchanges work with the gas, liquid and ambient: its own energy is not conserved
         "energy_drift": None if bubble else float(np.max(np.abs(energy - energy[0])) / energy[0]),
@@ -202,12 +205,19 @@ def run(scene: Scene, out: RunOutput) -> dict:
     }
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
+        # released at rest, a damped mode x0 e^(-delta t) (cos w t + delta/w sin w t) first returns at w t = pi/2 + atan(delta/w)
+        linear["collapse_time"] = (math.pi / 2 + math.atan(root.imag / omega_1)) / omega_1
         linear["decay_rate"] = root.imag
-        results["decay_rate"] = fitted_decay_rate(t, inner, log) if root.imag else None
+        results["decay_rate"] = fitted_decay_rate(t, inner, log) if root.imag and not scene.ultrasound else None
+        if scene.ultrasound:
+            results.update(forced_response(scene, bubble, root, t, inner))
+            linear["forced_amplitude_m"] = abs(bubble_forced(bubble, 2 * math.pi * scene.ultrasound.frequency,
+                                                             scene.ultrasound.amplitude)[0])
         reference = {"bubble_linear": linear}
-        error = {"bubble_linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period", "decay_rate")}}
-        log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns) from the rest "
-            f"state: linear shell-gas-liquid {linear['collapse_time']:.6g} (error {error['bubble_linear']['collapse_time']:.2e})")
+        error = {"bubble_linear": {key: _relative(results.get(key), linear[key]) for key in
+                                   ("collapse_time", "period", "decay_rate", "forced_amplitude_m") if key in linear}}
+        log("against the linear shell-gas-liquid reference: " + ", ".join(
+            f"{key} {results[key]:.6g} (error {value:.2e})" for key, value in error["bubble_linear"].items() if value is not None))
     else:
         radial_1d = {key: getattr(motion, key) for key in METRICS}
         reference = {"linear": linear, "radial_1d": radial_1d}
@@ -231,6 +241,13 @@ def rest_displacements(scene: Scene) -> tuple[float, float]:
         return 0.0, 0.0
     state = inflation.references(dataclasses.replace(scene, load=dataclasses.replace(scene.load, inner_pressure=0.0)))[1]
     return state.inner_displacement, state.outer_displacement
+
+
+def forced_response(scene: Scene, bubble, root: complex, t: np.ndarray, inner: np.ndarray) -> dict:
+    """The steady forced amplitude of the inner face (m) under the ultrasound, fitted with the free transient."""
+    drive = 2 * math.pi * scene.ultrasound.frequency * scene.time_scale
+    fit = forced_response_fit(t, inner, drive, root)
+    return {"forced_amplitude_m": fit["amplitude"] * scene.geometry.inner_radius, "forced_phase": fit["phase"]}
 
 
 def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | None:
