@@ -12,7 +12,7 @@ import math
 
 import pytest
 
-from conftest import HEADLINE, REPO, command, run_in_process
+from conftest import HEADLINE, REPO, command, run_in_process, summaries_serial_and_two_ranks
 from workbench.references import breathing
 
 MODES = REPO / "runs" / "modes.toml"
@@ -163,3 +163,11 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     assert summary["error"]["bubble_linear"]["forced_amplitude_m"] < 0.02
     resonant = abs(forced_response(bubble, 2 * math.pi * frequency / ratio, 1000.0)[0])
     assert summary["results"]["forced_amplitude_m"] < resonant * (1.0 if ratio == 1.0 else 0.5) * 1.02
+
+
+@pytest.mark.mpi
+def test_bubble_in_water_two_ranks(tmp_path):
+    """The volume-coupled terms allreduce their volumes and rank-one products: 2 ranks give the serial modes (1e-6)."""
+    summaries = summaries_serial_and_two_ranks(tmp_path, BUBBLE, ["output.fields=false"])
+    serial, parallel = (summaries[n]["results"]["breathing_frequency"] for n in (1, 2))
+    assert parallel == pytest.approx(serial, rel=1e-6)
