@@ -91,6 +91,7 @@ def test_bubble_in_water_breathing_frequency(tmp_path):
     assert summary["error"]["thin_shell"]["breathing_frequency"] < 0.02
     assert results["stable"] is True
     assert results["shift_from_vacuum"] < -0.8
+    assert results["breathing_collapse_time_s"] > 6 * results["vacuum_breathing_collapse_time_s"]
     hz = results["breathing_frequency_hz"]
     assert hz == pytest.approx(results["breathing_frequency"] / (2 * math.pi * summary["nondimensional"]["time_scale_s"]))
 

@@ -189,6 +189,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         error = {name: {key: abs(results[key] - ref) / ref if found else None for key, ref in reference[name].items()}
                  for name in ("bubble_linear", "thin_shell")}
         results["shift_from_vacuum"] = omega_b / omega_exact - 1 if found else None
+        results["vacuum_breathing_collapse_time_s"] = math.pi / (2 * omega_exact) * scene.time_scale
     elif prestressed:
         # det M is the stress-free shell's: about a loaded state the difference is physics, not error.
         error = {}
