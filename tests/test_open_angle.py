@@ -104,6 +104,25 @@ def test_support_reaction_balances_the_rim_tension(tmp_path):
     assert summary["results"]["rim_angle_change"] > 0  # the pulled rim opens toward the south pole
 
 
+
+def test_linearised_equations_on_the_small_load_solution(tmp_path):
+    """At tau_thth = 1e-4 mu the 3D solution satisfies linear elasticity's equilibrium, not the thesis's constrained (3.89).
+
+    f and g sampled from the 3D field: the equations with the g_Y terms
+    (linear elasticity, validated on exact solutions in test_open_linear.py)
+    hold to about 1 % of their terms, so the sampling is sound; (3.89), which
+    assumes theta = theta(Theta), misses the g_Y terms of weight (2 beta + 1) Y^2
+    and is off by most of its scale (measured 0.86 at h = 0.08 R_I).
+    """
+    summary = run_in_process(tmp_path, COARSE + ["load.rim_traction=2000.0"], TRACTION)
+    check = summary["results"]["linearised"]
+    assert check["radial_equation_unconstrained"] < 0.02
+    assert check["angular_equation_unconstrained"] < 0.01
+    assert check["radial_equation_3_89"] > 0.3
+    assert check["angular_equation_3_105"] < 0.05
+    assert 0.02 < check["g_through_thickness"] < 0.2
+
+
 def test_open_angle_same_summary_under_mpi(tmp_path):
     """Serial and mpirun -n 2 give the same self-equilibrated answer (allreduced measures, gathered meridian)."""
     summaries = summaries_serial_and_two_ranks(tmp_path, EQUILIBRATED, [*COARSE, "output.fields=false"])

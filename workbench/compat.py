@@ -10,6 +10,7 @@ from __future__ import annotations
 import dolfinx
 import dolfinx.fem
 import dolfinx.fem.petsc
+import dolfinx.geometry
 import dolfinx.io
 import dolfinx.io.gmshio
 import dolfinx.la
@@ -164,3 +165,30 @@ def orthonormalize(vectors: list) -> None:
 
 def scatter_forward(function) -> None:
     function.x.scatter_forward()
+
+
+def evaluate_at_points(function, points: np.ndarray) -> np.ndarray:
+    """Values (n, block size) of ``function`` at points (n, 3), on every rank; each point is evaluated in an owned cell.
+
+    Raises ValueError if a point lies in no cell of the mesh.
+    """
+    mesh = function.function_space.mesh
+    comm = mesh.comm
+    tree = dolfinx.geometry.BoundingBoxTree(mesh, mesh.topology.dim)
+    colliding = dolfinx.geometry.compute_colliding_cells(mesh, dolfinx.geometry.compute_collisions(tree, points), points)
+    owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    index, cells = [], []
+    for i in range(len(points)):
+        mine = [cell for cell in colliding.links(i) if cell < owned]
+        if mine:
+            index.append(i)
+            cells.append(mine[0])
+    values = np.zeros((len(points), function.function_space.dofmap.index_map_bs))
+    found = np.zeros(len(points))
+    if index:
+        values[index] = function.eval(points[index], np.array(cells, dtype=np.int32))
+        found[index] = 1.0
+    values, found = comm.allreduce(values, op=MPI.SUM), comm.allreduce(found, op=MPI.SUM)
+    if np.any(found == 0):
+        raise ValueError(f"{int(np.count_nonzero(found == 0))} point(s) lie outside the mesh, e.g. {points[found == 0][0]}")
+    return values / found[:, None]

@@ -46,7 +46,7 @@ from workbench.discretisation import Discretisation, axial_support, discretise
 from workbench.meridian import COLUMNS, OpenShellFields, polar_angle
 from workbench.nonlinear import NewtonSolver, Timings
 from workbench.outputs import Log, RunOutput, write_atomic
-from workbench.references import radial
+from workbench.references import open_linear, radial
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
 
@@ -321,6 +321,53 @@ def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) 
     return {"max_radial_displacement": worst, "axial_translation": c}
 
 
+def linearised_check(problem: OpenShellProblem, rows: int = 7, spacing: float = 0.02) -> dict:
+    """How far the 3D solution satisfies the thesis's linearised equations (3.89), (3.105), (3.109), (3.110).
+
+    f = (r - R)/p_hat and g = (theta - Theta)/p_hat, p_hat the rim tension over mu,
+    are sampled on the meridian phi = 1e-4 rad (just inside the symmetry plane y = 0, where
+    the search for the cell of a point can miss a curved boundary face) on ``rows`` radii (inset by 5 % of the
+    thickness from the faces) x polar angles from 0.15 rad past the support patch to
+    the rim, ``spacing`` apart; derivatives by differences. Equation residuals are
+    medians of |residual| / scale over the interior of the grid; the face and rim
+    stresses are in units of p_hat (3.109 wants 0, 3.110 wants 1).
+    """
+    scene = problem.scene
+    p_hat, beta = rim_tension_ratio(scene), scene.material.beta
+    inset = 0.05 * (scene.outer_ratio - 1.0)
+    Y = np.linspace(1.0 + inset, scene.outer_ratio - inset, rows)
+    start = scene.geometry.support_angle + 0.15
+    T = np.linspace(start, scene.geometry.rim_angle, int(round((scene.geometry.rim_angle - start) / spacing)) + 1)
+    YY, TT = np.meshgrid(Y, T, indexing="ij")
+    phi = 1e-4
+    X = np.column_stack([(YY * np.sin(TT)).ravel() * np.cos(phi), (YY * np.sin(TT)).ravel() * np.sin(phi),
+                         (YY * np.cos(TT)).ravel()])
+    x = X + compat.evaluate_at_points(problem.disc.u, X)
+    f = ((np.linalg.norm(x, axis=1) - YY.ravel()) / p_hat).reshape(YY.shape)
+    g = ((np.arctan2(np.hypot(x[:, 0], x[:, 1]), x[:, 2]) - TT.ravel()) / p_hat).reshape(YY.shape)
+    d = open_linear.grid_derivatives(Y, T, f, g)
+    interior = (slice(1, -1), slice(2, -2))
+
+    def median(pair) -> float:
+        residual, scale = pair
+        return float(np.median(np.abs(residual[interior]) / scale[interior]))
+
+    radial_stress = open_linear.radial_stress(YY, TT, d, beta)
+    rim_hoop = open_linear.hoop_stress(YY, TT, d, beta)[:, -1]
+    return {
+        "radial_equation_3_89": median(open_linear.radial_equation(YY, TT, d, beta)),
+        "angular_equation_3_105": median(open_linear.angular_equation(YY, TT, d, beta)),
+        "angular_equation_corrected": median(open_linear.angular_equation(YY, TT, d, beta, corrected=True)),
+        "radial_equation_unconstrained": median(open_linear.radial_equation(YY, TT, d, beta, unconstrained=True)),
+        "angular_equation_unconstrained": median(open_linear.angular_equation(YY, TT, d, beta, corrected=True, unconstrained=True)),
+        "face_radial_stress_3_109": float(np.max(np.abs(radial_stress[[0, -1]][:, 2:-2]))),
+        "face_shear_stress": float(np.max(np.abs((d["f_T"] / YY + YY * d["g_Y"])[[0, -1]][:, 2:-2]))),
+        "rim_hoop_stress_3_110": float(np.mean(rim_hoop)),
+        "rim_hoop_stress_spread": float(np.max(rim_hoop) - np.min(rim_hoop)),
+        "g_through_thickness": float(np.max(np.abs(g[-1] - g[0])) / np.max(np.abs(g))),
+    }
+
+
 def write_meridian(out: RunOutput, table: np.ndarray) -> str:
     """The meridian table as CSV (rank 0), atomically."""
     lines = [",".join(COLUMNS)] + [",".join(f"{v:.10g}" for v in row) for row in table]
@@ -383,6 +430,10 @@ def run(scene: Scene, out: RunOutput) -> dict:
             f"strain energy {results['strain_energy']:.5g} against the reaction's work {work:.5g} mu R_I^3 "
             f"(difference {error['energy_balance']:.2e})")
     else:
+        if mode == "traction" and not scene.pressure_ratio:
+            results["linearised"] = linearised_check(problem)
+            log("thesis's linearised equations on the 3D solution (median |residual|/scale; stresses per p_hat): " +
+                ", ".join(f"{key} {value:.3g}" for key, value in results["linearised"].items()))
         results["support_reaction"] = final["support_reaction"]
         results["support_reaction_n"] = final["support_reaction"] * scene.material.shear_modulus * scene.geometry.inner_radius ** 2
         error["support_reaction"] = abs(results["support_reaction"] + resultant["total"]) / max(
