@@ -15,6 +15,9 @@ from mpi4py import MPI
 REPO = Path(__file__).resolve().parents[1]
 WORKBENCH = [sys.executable, "-m", "workbench"]
 HEADLINE = REPO / "runs" / "inflation.toml"
+#: The environment for mpirun as root (and more ranks than cores) in tests.
+MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
 
 logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
 
@@ -35,8 +38,7 @@ def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEAD
 
 def command(args: list[str], ranks: int = 1, timeout: float = 600) -> subprocess.CompletedProcess:
     """Run `python -m workbench ARGS`, under mpirun when ranks > 1."""
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
+    env = MPI_ENV
     prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
     return subprocess.run(prefix + WORKBENCH + args, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import time
@@ -13,10 +12,7 @@ import xml.etree.ElementTree as ElementTree
 import h5py
 import pytest
 
-from conftest import REPO, WORKBENCH, command
-
-MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
+from conftest import MPI_ENV, REPO, WORKBENCH, command
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.

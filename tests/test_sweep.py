@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from conftest import REPO, WORKBENCH, command
+from conftest import MPI_ENV, REPO, WORKBENCH, command
 from workbench.sweep import read_csv
 
 #: A thick shell on a coarse mesh, so each modes case takes a few seconds; case 2 fails on purpose
@@ -32,11 +32,6 @@ parallel = "{parallel}"
 def _write(path, parallel="split"):
     path.write_text(SWEEP.format(base=REPO / "runs" / "modes.toml", parallel=parallel))
     return path
-
-
-def _env():
-    return dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-                OMPI_MCA_rmaps_base_oversubscribe="1")
 
 
 def kill_session(process: subprocess.Popen) -> None:
@@ -69,7 +64,7 @@ def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path):
     sweep_file = _write(tmp_path / "nu.toml")
     out = tmp_path / "out"
     process = subprocess.Popen(["mpirun", "-n", "2", *WORKBENCH, "sweep", str(sweep_file), "--out", str(out)],
-                               cwd=REPO, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                start_new_session=True)
     deadline = time.time() + 300
     while not _finished(out) and time.time() < deadline and process.poll() is None:

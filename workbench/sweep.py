@@ -22,7 +22,8 @@ result columns against a swept key (see ``sweep_plot``).
 Every case is validated (scene, study scope, cheap physics) before any case
 runs. Each case runs through ``runner.run_scene`` into its own directory; a
 case whose summary.json exists (written atomically, last) is skipped on a
-rerun, so a killed sweep resumes; a case that fails is recorded with its
+rerun, so a killed sweep resumes, and an unfinished case that left a
+checkpoint (``output.checkpoint_every``) continues from it; a case that fails is recorded with its
 reason and the others go on. Rank 0 gathers every case's summary into
 ``sweep.csv`` and ``sweep.json``.
 """
@@ -47,6 +48,7 @@ from workbench.outputs import to_json, write_atomic
 from workbench.scene import Scene, SceneError, load_scene
 from workbench.studies import check_scope, study_module
 
+INTERRUPTED = 3  # run_scene's status after SIGTERM
 SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
 PLOT_KEYS = {"x", "x_scale", "x_label", "y_label", "y_scale", "log_x", "series", "file", "title"}
 SERIES_KEYS = {"column", "label", "scale_by", "study", "style"}
@@ -207,6 +209,19 @@ def case_status(directory: Path) -> dict | None:
     return None if summary.get("interrupted") else summary
 
 
+def _resumable(case: Case, directory: Path) -> bool:
+    """Whether an unfinished case left a checkpoint of the same scene to continue from (killed or SIGTERM)."""
+    if not getattr(case.study, "CHECKPOINTS", False):
+        return False
+    from workbench.checkpoint import check_resumable
+
+    try:
+        check_resumable(directory, case.scene.to_toml())
+    except ValueError:
+        return False
+    return True
+
+
 def _assignment(sweep: Sweep, comm: MPI.Comm) -> tuple[MPI.Comm, list[Case]]:
     """This rank's case communicator and its cases (round robin over the groups)."""
     if sweep.parallel == "all" or comm.size == 1:
@@ -222,6 +237,7 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
     """Run the missing cases into ``out/<case>/``, then write sweep.csv, sweep.json and the plot (rank 0).
 
     Returns 0 when every case converged, 1 otherwise (the failures are in sweep.csv with their reasons).
+    ``say`` prints (called on rank 0 only).
     """
     from workbench.runner import run_scene
 
@@ -239,7 +255,9 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
             continue
         case_start = time.perf_counter()
         try:
-            run_scene(case.scene, case.study, directory, sub, quiet=True, argv=["workbench", "sweep", str(sweep.source)])
+            if run_scene(case.scene, case.study, directory, sub, quiet=True, resume=_resumable(case, directory),
+                         argv=["workbench", "sweep", str(sweep.source)]) == INTERRUPTED:
+                break  # SIGTERM: the case checkpointed; a rerun of the sweep resumes it
         except Exception as error:  # noqa: BLE001 - one broken case must not stop the others
             reason = f"{type(error).__name__}: {error}".splitlines()[0]
             if sub.rank == 0:
@@ -247,11 +265,10 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
                     "study": case.scene.study.type, "converged": False, "failure": reason,
                     "traceback": traceback.format_exc()}))
         ran += 1
-        if sub.rank == 0:
+        if comm.rank == 0:  # progress of rank 0's own cases; the failed ones are listed again at the end
             summary = case_status(directory) or {}
             state = "ok" if summary.get("converged") else f"FAILED: {summary.get('failure', 'no summary')}"
-            print(f"  case {case.index} {case.directory_name}: {state} ({time.perf_counter() - case_start:.1f} s)",
-                  flush=True)
+            say(f"  case {case.index} {case.directory_name}: {state} ({time.perf_counter() - case_start:.1f} s)")
     leader = sub.rank == 0  # counted once per case communicator
     if sub is not comm:
         sub.Free()
@@ -273,6 +290,9 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
             "cases": len(sweep.cases), "ran": ran, "skipped": skipped,
             "failed": [row["case"] for row in rows if not row["converged"]],
             "wall_time_s": wall, "files": ["sweep.csv", *files]}))
+        for row in rows:
+            if not row["converged"]:
+                say(f"  case {row['case']} {row['directory']} FAILED: {row['failure']}")
         say(f"sweep {sweep.name}: {len(sweep.cases)} cases ({ran} run, {skipped} already done), "
             f"{sum(not row['converged'] for row in rows)} failed, {wall:.1f} s on {comm.size} rank(s); "
             f"{out / 'sweep.csv'}")
