@@ -144,6 +144,6 @@ def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):
     done = uninterrupted[0]
     result = command(_args(done, "--resume", "--set", "study.end_periods=0.4"))
     assert result.returncode == 2 and "study.end_periods" in result.stderr
-    for setting, words in (("study.rho_inf=1.0", "rho_inf <= 0.99"), ("study.time_adapt=basic", "fixed time steps")):
+    for setting, words in (("study.rho_inf=1.0", "study.rho_inf <= 0.99"), ("study.time_adapt=basic", "fixed time steps")):
         result = command(["check", str(COLLAPSE), "--set", "output.checkpoint_every=5", "--set", setting])
         assert result.returncode == 2 and words in result.stderr

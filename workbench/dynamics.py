@@ -85,8 +85,9 @@ def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f, 0.25 * (1 + alpha_m - alpha_f) ** 2
 
 
-#: Largest rho_inf whose first step determines the acceleration well (at 1 the two update equations coincide).
-MAX_TRACKED_RHO_INF = 0.99
+#: The rho_inf range of checkpoints: at 1 the first step's two update equations coincide (the acceleration is not
+#: determined), at 0 the step's stage time is the end of TS's start-up half steps (a restart cannot tell them apart).
+MIN_TRACKED_RHO_INF, MAX_TRACKED_RHO_INF = 1e-3, 0.99
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,6 @@ class Elastodynamics:
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
         self._start_acceleration = None  # set while a resumed run's start-up half steps are solved
-        self._startup_calls = 0
         self.acceleration_state = None  # u_tt of the last step, when tracked
         self.ts = self._make_ts()
 
@@ -182,11 +182,9 @@ class Elastodynamics:
             function.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
     def _assemble_residual(self, ts, t, U, V, A, F) -> None:
-        if self._start_acceleration is not None:
-            self._startup_calls += 1  # every residual call of a resumed run's first step; the first four start it up
-            if self._startup_calls <= 4:
-                self._startup_residual(t, A, F)
-                return
+        if self._in_startup(t):
+            self._startup_residual(A, F)
+            return
         start = time.perf_counter()
         self._sync(U, V, A)
         if self.coupling:
@@ -196,7 +194,7 @@ class Elastodynamics:
         self.timings.residual_evaluations += 1
 
     def _assemble_jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P) -> None:
-        if self._start_acceleration is not None and self._startup_calls <= 4:
+        if self._in_startup(t):
             return  # the start-up half steps keep the Jacobian assembled for them in _resume
         start = time.perf_counter()
         self._sync(U, V, A)
@@ -209,14 +207,17 @@ class Elastodynamics:
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
 
-    def _startup_residual(self, t: float, A: PETSc.Vec, F: PETSc.Vec) -> None:
+    def _in_startup(self, t: float) -> bool:
+        """Whether a call at stage time t belongs to TS's two start-up half steps of a resumed run's first step:
+        they are at t0 + dt/2 and t0 + dt, the step itself at t0 + alpha_f dt (alpha_f strictly between)."""
+        if self._start_acceleration is None:
+            return False
+        dt = self.settings.time_step
+        return any(abs(t - (self._resumed_at + half * dt)) < 1e-9 * dt for half in (0.5, 1.0))
+
+    def _startup_residual(self, A: PETSc.Vec, F: PETSc.Vec) -> None:
         """Residual of a resumed run's two start-up half steps: J (u_tt - a_saved / 2) / shift, linear, so one
         Newton iteration each; their backward-difference acceleration is then a_saved exactly."""
-        half = 0.5 if self._startup_calls <= 2 else 1.0
-        expected = self._resumed_at + half * self.settings.time_step
-        if abs(t - expected) > 1e-9 * max(1.0, abs(expected)):
-            self._startup_problem = (f"unexpected TSALPHA2 start-up stage at t = {t:.9g} (expected {expected:.9g}, "
-                                     f"residual call {self._startup_calls})")
         work = A.copy()
         work.axpy(-0.5, self._start_acceleration)
         work.scale(1.0 / self._startup_shift)
@@ -239,13 +240,13 @@ class Elastodynamics:
         self.acceleration_state = U.duplicate()
         self.acceleration_state.array[:] = state.a
         self._start_acceleration = self.acceleration_state.copy()
-        self._startup_calls = 0
-        self._startup_problem = None
         self._resumed_at = state.time
         self._startup_shift = 8.0 / state.time_step ** 2  # backward Euler on half steps: 2 / (dt / 2)^2
         self._sync(U, V, self.acceleration_state)
         self._shift_a.value = self._startup_shift
         compat.assemble_jacobian(self._A, self._jacobian, self.disc.bcs)
+        if self.coupling:
+            self._operator.pairs = []  # the start-up operator is the sparse part alone, as in _startup_residual
         self.ts.setTimeStep(state.time_step)
         self._lag_jacobian(False)
 
@@ -334,9 +335,6 @@ class Elastodynamics:
                     + (f"; {describe_failure_hint}" if describe_failure_hint else "")
                 )
             if self._start_acceleration is not None:
-                if self._startup_problem:
-                    raise DynamicsError(f"the restart from t = {t:.6g} (step {step}) was not exact: "
-                                        f"{self._startup_problem}; rerun without --resume")
                 self._start_acceleration = None
                 self._lag_jacobian(True)
             if track:
