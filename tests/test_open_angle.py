@@ -123,13 +123,27 @@ def test_linearised_equations_on_the_small_load_solution(tmp_path):
     assert 0.02 < check["g_through_thickness"] < 0.2
 
 
-def test_open_angle_same_summary_under_mpi(tmp_path):
-    """Serial and mpirun -n 2 give the same self-equilibrated answer (allreduced measures, gathered meridian)."""
-    summaries = summaries_serial_and_two_ranks(tmp_path, EQUILIBRATED, [*COARSE, "output.fields=false"])
-    for key in ("inner_radial_displacement", "outer_radial_displacement", "rim_polar_angle", "axial_translation"):
-        assert summaries[2]["results"][key] == pytest.approx(summaries[1]["results"][key], rel=1e-6, abs=1e-12)
-    assert summaries[2]["error"]["full_shell"]["max_radial_displacement"] == pytest.approx(
-        summaries[1]["error"]["full_shell"]["max_radial_displacement"], rel=1e-4)
+@pytest.mark.parametrize("scene_file", [EQUILIBRATED, TRACTION, REPO / "runs" / "open_angle_displacement.toml"])
+def test_open_angle_same_summary_under_mpi(tmp_path, scene_file):
+    """Serial and mpirun -n 2 give the same answer in every rim mode (allreduced measures, reactions and point samples).
+
+    Results to 1e-6. The linearised-equation diagnostics are medians of second
+    differences of sampled fields, which amplify the solver's round-off (seen: 0.5 %
+    between runs), so they are compared to 2 %: enough to catch a point sampled on
+    the wrong rank or summed twice.
+    """
+    sets = ["geometry.mesh_size=1e-7", "study.load_steps=2", "output.fields=false"]
+    summaries = summaries_serial_and_two_ranks(tmp_path, scene_file, sets)
+    serial, parallel = summaries[1]["results"], summaries[2]["results"]
+    for key, value in serial.items():
+        if isinstance(value, float):
+            assert parallel[key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
+    for key, value in serial.get("linearised", {}).items():
+        assert parallel["linearised"][key] == pytest.approx(value, rel=2e-2), key
+    for key, value in summaries[1]["error"].items():
+        expected = value if isinstance(value, dict) else {key: value}
+        got = summaries[2]["error"][key] if isinstance(value, dict) else {key: summaries[2]["error"][key]}
+        assert got == pytest.approx(expected, rel=1e-4, abs=1e-12), key
     assert summaries[2]["ranks"] == 2
     assert json.dumps(summaries[1]["mesh"]) == json.dumps(summaries[2]["mesh"])
 

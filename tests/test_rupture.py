@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from conftest import REPO, command
+from conftest import REPO, command, summaries_serial_and_two_ranks
 
 RUPTURE = REPO / "runs" / "rupture.toml"
 SHORT = ["geometry.mesh_size=1e-7", "study.load_steps=4", "study.end_periods=2", "study.steps_per_period=20",
@@ -40,3 +40,12 @@ def test_rupture_conserves_energy_and_writes_a_time_series(tmp_path):
     xdmf = (out / "fields.xdmf").read_text()
     assert xdmf.count('<Time Value=') >= 5 * 9  # 5 snapshots of 9 fields
     assert (out / "rupture.png").exists()
+
+
+def test_rupture_same_summary_under_mpi(tmp_path):
+    """Serial and mpirun -n 2 follow the same unfolding (10 steps): rim angles and energies to 1e-6."""
+    sets = ["geometry.mesh_size=1e-7", "study.load_steps=2", "study.end_periods=0.5", "study.steps_per_period=20",
+            "output.fields=false"]
+    summaries = summaries_serial_and_two_ranks(tmp_path, RUPTURE, sets)
+    for key, value in summaries[1]["results"].items():
+        assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
