@@ -136,14 +136,14 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
 def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):
     """--resume without a checkpoint or with another scene: exit 2, one line naming why.
 
-    Also refused before any work: checkpoints with rho_inf = 1 (the acceleration
-    a restart needs is not determined) or with an adaptive step.
+    Also refused before any work: checkpoints with rho_inf = 0 (the step's stage
+    time is that of TS's start-up, which a restart replays) or with an adaptive step.
     """
     result = command(_args(tmp_path / "none", "--resume"))
     assert result.returncode == 2 and "no checkpoint" in result.stderr
     done = uninterrupted[0]
     result = command(_args(done, "--resume", "--set", "study.end_periods=0.4"))
     assert result.returncode == 2 and "study.end_periods" in result.stderr
-    for setting, words in (("study.rho_inf=1.0", "study.rho_inf <= 0.99"), ("study.time_adapt=basic", "fixed time steps")):
+    for setting, words in (("study.rho_inf=0.0", "study.rho_inf >= 0.001"), ("study.time_adapt=basic", "fixed time steps")):
         result = command(["check", str(COLLAPSE), "--set", "output.checkpoint_every=5", "--set", setting])
         assert result.returncode == 2 and words in result.stderr

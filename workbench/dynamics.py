@@ -11,9 +11,10 @@ stops the run with the time reached, the reason, and what to try.
 Checkpoints (opt-in, ``run(track=True)`` and ``run(resume=...)``): TSALPHA2
 keeps the acceleration internally and a fresh TS starts by estimating it
 (two backward-Euler half steps), so a restart from u and u_t alone would
-drift (1e-4 in a few steps). The acceleration is therefore tracked here,
-from the generalised-alpha update of each step, and on a restart the
-start-up half steps are given the residual u_tt = a_saved / 2 (with the
+drift (1e-4 in a few steps). The acceleration is therefore tracked here:
+the first step's is TS's own estimate, rebuilt from the velocities of its
+two half steps, later ones follow from the generalised-alpha update. On a
+restart the half steps are given the residual u_tt = a_saved / 2 (with the
 physical Jacobian), whose backward difference is exactly a_saved: the
 resumed steps then repeat the uninterrupted ones to round-off.
 
@@ -85,9 +86,28 @@ def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f, 0.25 * (1 + alpha_m - alpha_f) ** 2
 
 
-#: The rho_inf range of checkpoints: at 1 the first step's two update equations coincide (the acceleration is not
-#: determined), at 0 the step's stage time is the end of TS's start-up half steps (a restart cannot tell them apart).
-MIN_TRACKED_RHO_INF, MAX_TRACKED_RHO_INF = 1e-3, 0.99
+#: The smallest rho_inf of checkpoints: at 0 the step's stage time is the end of TS's start-up half steps, so the
+#: calls of the two cannot be told apart.
+MIN_TRACKED_RHO_INF = 1e-3
+
+
+class StartupPhases:
+    """Which solve of a first step a residual call at stage time t belongs to: TSALPHA2 starts with two
+    backward-Euler half steps, at t0 + dt/2 ("half1") and t0 + dt ("half2"), then solves the step itself at
+    t0 + alpha_f dt ("step"), alpha_f in [1/2, 1): a call at t0 + dt starts the second half step, the next
+    call at another time the step."""
+
+    def __init__(self, t0: float, dt: float):
+        self.t0, self.dt = t0, dt
+        self.phase = "half1"
+
+    def advance(self, t: float) -> str:
+        at_end = abs(t - (self.t0 + self.dt)) < 1e-9 * self.dt
+        if self.phase == "half1" and at_end:
+            self.phase = "half2"
+        elif self.phase == "half2" and not at_end:
+            self.phase = "step"
+        return self.phase
 
 
 @dataclass(frozen=True)
@@ -139,6 +159,8 @@ class Elastodynamics:
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
         self._start_acceleration = None  # set while a resumed run's start-up half steps are solved
+        self._phases = None  # StartupPhases of a tracked first step
+        self._half_velocities = {}  # the velocities of TS's start-up half steps of a fresh tracked run
         self.acceleration_state = None  # u_tt of the last step, when tracked
         self.ts = self._make_ts()
 
@@ -182,9 +204,11 @@ class Elastodynamics:
             function.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
     def _assemble_residual(self, ts, t, U, V, A, F) -> None:
-        if self._in_startup(t):
-            self._startup_residual(A, F)
-            return
+        if self._phases is not None and self._phases.advance(t) != "step":
+            if self._start_acceleration is not None:
+                self._startup_residual(A, F)
+                return
+            self._half_velocities[self._phases.phase] = V.copy()  # alpha_f = 1 there: V is the half step's u_t
         start = time.perf_counter()
         self._sync(U, V, A)
         if self.coupling:
@@ -194,7 +218,7 @@ class Elastodynamics:
         self.timings.residual_evaluations += 1
 
     def _assemble_jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P) -> None:
-        if self._in_startup(t):
+        if self._start_acceleration is not None and self._phases.phase != "step":
             return  # the start-up half steps keep the Jacobian assembled for them in _resume
         start = time.perf_counter()
         self._sync(U, V, A)
@@ -206,14 +230,6 @@ class Elastodynamics:
             self._operator.pairs = self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
-
-    def _in_startup(self, t: float) -> bool:
-        """Whether a call at stage time t belongs to TS's two start-up half steps of a resumed run's first step:
-        they are at t0 + dt/2 and t0 + dt, the step itself at t0 + alpha_f dt (alpha_f strictly between)."""
-        if self._start_acceleration is None:
-            return False
-        dt = self.settings.time_step
-        return any(abs(t - (self._resumed_at + half * dt)) < 1e-9 * dt for half in (0.5, 1.0))
 
     def _startup_residual(self, A: PETSc.Vec, F: PETSc.Vec) -> None:
         """Residual of a resumed run's two start-up half steps: J (u_tt - a_saved / 2) / shift, linear, so one
@@ -240,7 +256,6 @@ class Elastodynamics:
         self.acceleration_state = U.duplicate()
         self.acceleration_state.array[:] = state.a
         self._start_acceleration = self.acceleration_state.copy()
-        self._resumed_at = state.time
         self._startup_shift = 8.0 / state.time_step ** 2  # backward Euler on half steps: 2 / (dt / 2)^2
         self._sync(U, V, self.acceleration_state)
         self._shift_a.value = self._startup_shift
@@ -251,29 +266,22 @@ class Elastodynamics:
         self._lag_jacobian(False)
 
     def _track(self, previous: tuple[PETSc.Vec, PETSc.Vec], U: PETSc.Vec, V: PETSc.Vec, h: float) -> None:
-        """The acceleration after a step of size h from the generalised-alpha update (previous = u, u_t before it).
-
-        The first step of a fresh run solves the two update equations for both accelerations (well posed
-        for rho_inf < 1); later steps use u_t1 = u_t0 + h ((1 - gamma) a0 + gamma a1).
-        """
-        _, _, gamma, beta = alpha_parameters(self.settings.rho_inf)
+        """The acceleration after a step of size h from the generalised-alpha update (previous = u, u_t before it):
+        u_t1 = u_t0 + h ((1 - gamma) a0 + gamma a1), a0 of the first step being TS's start-up estimate."""
+        gamma = alpha_parameters(self.settings.rho_inf)[2]
         X0, V0 = previous
         dV = V.copy()
         dV.axpy(-1.0, V0)
         dV.scale(1.0 / h)
-        if self.acceleration_state is None:
-            dX = U.copy()
-            dX.axpy(-1.0, X0)
-            dX.axpy(-h, V0)
-            dX.scale(1.0 / h ** 2)
-            dX.scale(1 - gamma)
-            dX.axpy(-(0.5 - beta), dV)
-            dX.scale(1.0 / ((1 - gamma) * beta - gamma * (0.5 - beta)))
-            self.acceleration_state = dX
-        else:
-            dV.axpy(-(1 - gamma), self.acceleration_state)
-            dV.scale(1.0 / gamma)
-            self.acceleration_state = dV
+        if self.acceleration_state is None:  # TS's start-up estimate: (-3 v0 + 4 v_half1 - v_half2) / (h / 2)
+            self.acceleration_state = V0.copy()
+            self.acceleration_state.scale(-3.0)
+            self.acceleration_state.axpy(4.0, self._half_velocities.pop("half1"))
+            self.acceleration_state.axpy(-1.0, self._half_velocities.pop("half2"))
+            self.acceleration_state.scale(2.0 / h)
+        dV.axpy(-(1 - gamma), self.acceleration_state)
+        dV.scale(1.0 / gamma)
+        self.acceleration_state = dV
         U.copy(X0)
         V.copy(V0)
 
@@ -287,7 +295,7 @@ class Elastodynamics:
             resume: DynamicsState | None = None, track: bool = False) -> int:
         """Integrate to end_time from the current u at rest, or from ``resume``; returns the last step number.
 
-        ``track`` keeps the acceleration for ``state()`` (checkpoints; fixed steps, rho_inf <= 0.99).
+        ``track`` keeps the acceleration for ``state()`` (checkpoints; fixed steps, rho_inf >= 1e-3).
         """
         s = self.settings
         U = self.u.vector.copy()
@@ -302,6 +310,7 @@ class Elastodynamics:
         self.ts.setSolution2(U, V)
         self.ts.setTime(t)
         previous = (U.copy(), V.copy()) if track else None
+        self._phases = StartupPhases(t, s.time_step) if track else None
         if s.adaptive:
             scale = max(U.norm(PETSc.NormType.NORM_INFINITY), 1e-300)
             self.ts.setTolerances(rtol=s.tolerance, atol=s.tolerance * scale)
@@ -334,6 +343,7 @@ class Elastodynamics:
                     f"study.rho_inf < 1 to damp unresolved modes, a smaller study.refactor_every, or study.time_adapt = \"basic\""
                     + (f"; {describe_failure_hint}" if describe_failure_hint else "")
                 )
+            self._phases = None
             if self._start_acceleration is not None:
                 self._start_acceleration = None
                 self._lag_jacobian(True)

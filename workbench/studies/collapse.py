@@ -24,7 +24,7 @@ import numpy as np
 
 from workbench import compat, effects, plots
 from workbench.checkpoint import Checkpointing
-from workbench.dynamics import MAX_TRACKED_RHO_INF, MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
+from workbench.dynamics import MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
 from workbench.fields import FieldWriter
 from workbench.outputs import RunOutput
 from workbench.quantities import Measures
@@ -51,16 +51,16 @@ def validate(scene: Scene) -> None:
 
 
 def check_checkpoints(scene: Scene) -> None:
-    """Checkpoints restart exactly only with fixed steps and 1e-3 <= rho_inf <= 0.99 (see workbench.dynamics)."""
+    """Checkpoints restart exactly only with fixed steps and rho_inf >= 1e-3 (see workbench.dynamics)."""
     if not scene.output.checkpoint_every:
         return
     if scene.study.time_adapt != "none":
         raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need fixed time steps "
                          f"(study.time_adapt = \"none\"); an adaptive step's error history is not restartable")
-    if not MIN_TRACKED_RHO_INF <= scene.study.rho_inf <= MAX_TRACKED_RHO_INF:
-        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need {MIN_TRACKED_RHO_INF} <= "
-                         f"study.rho_inf <= {MAX_TRACKED_RHO_INF} (now {scene.study.rho_inf}); at 1 the first step does "
-                         f"not determine the acceleration a restart needs, at 0 TS's start-up cannot be told apart")
+    if scene.study.rho_inf < MIN_TRACKED_RHO_INF:
+        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need study.rho_inf >= "
+                         f"{MIN_TRACKED_RHO_INF} (now {scene.study.rho_inf}): at 0 the step cannot be told apart from "
+                         f"TS's start-up half steps, which a restart replays")
 
 
 def time_settings(scene: Scene, omega_1: float) -> tuple[float, float]:
