@@ -19,6 +19,7 @@ import json
 import os
 import signal
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -138,8 +139,22 @@ class Checkpointing:
             owned = V.dofmap.index_map.size_local
             self.files = Checkpoints(out.directory, out.comm, V.tabulate_dof_coordinates()[:owned])
 
-    def read(self) -> DynamicsState:
-        return self.files.read()
+    def initial_state(self, build: Callable[[], None], log) -> DynamicsState | None:
+        """The checkpoint to continue from (a resumed run), or None once ``build()`` made the initial state."""
+        if not self.out.resume:
+            build()
+            return None
+        state = self.files.read()
+        log(f"resuming from the checkpoint at step {state.step}, t = {state.time:.6g} (the history is cut there)")
+        return state
+
+    def open_outputs(self, state: DynamicsState | None, history, writer) -> list[str]:
+        """Start the field files (``writer`` may be None), or cut the history and fields back to ``state`` and
+        continue them; returns the field file names."""
+        if state is None:
+            return writer.start() if writer else []
+        history.restore(state.step)
+        return writer.resume(state.time, state.step) if writer else []
 
     def _request_stop(self, signum, frame) -> None:
         self._stop = True

@@ -107,12 +107,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
 
     problem = inflation.setup(scene, comm, log)
     checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
-    resume = checkpoints.read() if out.resume else None
-    if resume is None:
+
+    def inflate() -> None:
         log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
         problem.ramp(log)
-    else:
-        log(f"resuming from the checkpoint at step {resume.step}, t = {resume.time:.6g} (the history is cut there)")
+
+    resume = checkpoints.initial_state(inflate, log)
     disc = problem.disc
     settings = dynamics_settings(scene, dt, end)
     rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(scene, disc, velocity, acceleration)) \
@@ -124,11 +124,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
     history = out.history()
     writer = FieldWriter(disc, problem.material, out.directory) if scene.output.fields else None
-    if resume is None:
-        files = writer.start() if writer else []
-    else:
-        history.restore(resume.step)
-        files = writer.resume(resume.time, resume.step) if writer else []
+    files = checkpoints.open_outputs(resume, history, writer)
     every = scene.output.snapshot_every
 
     def record(step: int, t: float, iterations: int) -> None:
