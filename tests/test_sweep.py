@@ -110,3 +110,22 @@ def test_sweep_poisson_cases_are_the_acceptance_values():
     sweep = load_sweep(REPO / "runs" / "sweep_poisson.toml")
     assert [case.scene.material.poisson_ratio for case in sweep.cases] == [0.3, 0.4, 0.45, 0.48, 0.49]
     assert {case.scene.study.type for case in sweep.cases} == {"modes"}
+
+
+@pytest.mark.parametrize("name", ["trend_shear_modulus", "trend_thickness", "trend_poisson"])
+def test_trend_sweeps_pair_each_collapse_with_a_stress_free_modes_case(name):
+    """Each trend point is a collapse from p = 0.01 mu and a modes case of the stress-free shell, same material.
+
+    The base's own `set` comes after the swept values, so a zipped inner
+    pressure cannot prestress the modes case (which would lower its
+    breathing frequency by 17 % and make the comparison meaningless).
+    """
+    from workbench.sweep import load_sweep
+
+    sweep = load_sweep(REPO / "runs" / f"{name}.toml")
+    collapse = [case.scene for case in sweep.cases if case.scene.study.type == "collapse"]
+    modes = [case.scene for case in sweep.cases if case.scene.study.type == "modes"]
+    assert len(collapse) == len(modes) == 5
+    for c, m in zip(collapse, modes):
+        assert c.pressure_ratio == pytest.approx(0.01) and m.load.inner_pressure == 0.0
+        assert (c.material, c.geometry.outer_radius) == (m.material, m.geometry.outer_radius)
