@@ -49,3 +49,26 @@ def test_rupture_same_summary_under_mpi(tmp_path):
     summaries = summaries_serial_and_two_ranks(tmp_path, RUPTURE, sets)
     for key, value in summaries[1]["results"].items():
         assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
+
+
+def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
+    """The self-equilibrated inflated open shell loses its rim traction, the pressure stays: the hole opens.
+
+    The energy balance counts the pressure's work (its power integrated in
+    time): K + W - W_p stays at the released strain energy to 5e-3 while the
+    pressure puts in more than the initial energy (measured 3.5e-3 at 20 steps
+    per period, 2.2e-3 at 80: a part that does not shrink with the step, see
+    the README). A sign error in the power doubles W_p instead (drift ~ 10).
+    """
+    equilibrated = REPO / "runs" / "open_angle_equilibrated.toml"
+    out = tmp_path / "out"
+    args = ["run", str(equilibrated), "--out", str(out), "--quiet"]
+    for item in ["study.type=rupture", "study.release_pressure=false", "study.rho_inf=1.0", "study.end_periods=0.5",
+                 "study.steps_per_period=20", "geometry.mesh_size=1e-7", "study.load_steps=3", "output.fields=false",
+                 "output.plots=false"]:
+        args += ["--set", item]
+    result = command(args)
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "summary.json").read_text())["results"]
+    assert results["energy_drift"] < 5e-3
+    assert results["final_rim_polar_angle"] < 2 * math.pi / 3 - 0.1  # the cut hoop tension pulls the rim back north

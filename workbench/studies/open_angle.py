@@ -147,6 +147,7 @@ class OpenShellProblem:
     tension: object | None  # dolfinx Constant: rim tension / mu (traction mode)
     hoop: object | None  # dolfinx Function: nominal hoop stress of the 1D state on the rim (self-equilibrated)
     support_dofs: np.ndarray
+    support_bc: object | None  # the axial support or gauge condition (in disc.bcs), None under rim displacement control
     pole_displacement: object  # dolfinx Constant: the gauge value of u_z at the north pole
     rim_motion: object | None  # dolfinx Function: the prescribed rim displacement (displacement mode)
     solver: NewtonSolver | None
@@ -211,7 +212,7 @@ def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
     if mode == "displacement":
         rim_motion = compat.function(disc.V, "rim_displacement")
         disc.bcs.append(compat.dirichlet_function(rim_motion, compat.locate_facet_dofs(disc.V, shell.facets("rim"))))
-        support_dofs = np.empty(0, dtype=np.int32)
+        support_dofs, bc = np.empty(0, dtype=np.int32), None
     else:
         bc, support_dofs = axial_support(disc, scene.geometry.support_angle if supported else 0.0, pole)
         disc.bcs.append(bc)
@@ -220,7 +221,7 @@ def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
         if mode == "self-equilibrated" else None
     timings = Timings()
     problem = OpenShellProblem(scene, disc, NeoHookean(scene.material.beta), compat.constant(shell.mesh, 0.0),
-                               tension, hoop, support_dofs, pole, rim_motion, None, timings, mesh_seconds)
+                               tension, hoop, support_dofs, bc, pole, rim_motion, None, timings, mesh_seconds)
     problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs,
                                   inflation.newton_settings(scene), timings)
     what = f"u_z = 0 on the support patch Theta <= {scene.geometry.support_angle:.3g}" if supported else (

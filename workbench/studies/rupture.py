@@ -2,18 +2,24 @@
 
 The initial state is the open-angle equilibrium of the same scene (rim
 tension on a supported shell, or the self-equilibrated inflated open shell),
-at rest. At t = 0 every load is removed (rim traction and inner pressure):
-the faces are traction free, the support or gauge stays, and the shell moves
-by rho_0 u_tt = Div P, integrated by TSALPHA2 (``workbench/dynamics.py``).
-With no load left and a fixed support the energy K + W is conserved by the
-continuum; with rho_inf = 1 generalised-alpha conserves it to the time
-step's accuracy, which is the check reported (``energy_drift``).
+at rest. At t = 0 the rim load is removed, and the inner pressure too unless
+``study.release_pressure = false``; a declared support stays, the static
+gauge of a self-equilibrated shell is dropped (inertia fixes the translation),
+and the shell moves by rho_0 u_tt = Div P, integrated by TSALPHA2
+(``workbench/dynamics.py``). The energy K + W - W_p is conserved by the
+continuum, W_p the work of a kept pressure (its power -p int u_t . n da, n out of the shell,
+integrated by the trapezoid rule, exact to the step's order); with
+rho_inf = 1 generalised-alpha conserves it to the time step's accuracy,
+which is the check reported (``energy_drift``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+import ufl
+
+from forms.loads import FollowerPressure
 from workbench import compat, plots
 from workbench.dynamics import Elastodynamics, StepState
 from workbench.outputs import RunOutput
@@ -45,8 +51,16 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log("loading the open shell (the initial state)")
     problem.ramp(log, lambda step: None)
     disc = problem.disc
+    if scene.load.support == "none":
+        disc.bcs.remove(problem.support_bc)
+    kept = () if scene.study.release_pressure or not scene.pressure_ratio else (FollowerPressure("inner", problem.pressure),)
     settings = collapse.dynamics_settings(scene, dt, end)
-    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings)
+    dynamics = Elastodynamics(disc, (problem.material, *kept), settings, problem.timings)
+    ctx = disc.ctx
+    # the pressure's traction on the shell is -p J F^-T N (N out of the shell, into the cavity)
+    power = compat.compile_form(-problem.pressure * ufl.dot(dynamics.velocity, ufl.det(ctx.F) * ufl.inv(ctx.F).T * ctx.N)
+                                * ctx.ds_group("inner")) if kept else None
+    pressure_work = [0.0, 0.0]  # accumulated work of the kept pressure, and its power at the last step
     measures = open_angle.OpenShellMeasures(problem)
     copies = disc.sector_copies
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
@@ -58,14 +72,20 @@ def run(scene: Scene, out: RunOutput) -> dict:
     def record(step: int, t: float, iterations: int) -> None:
         kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
         strain_energy = measures.strain_energy()
+        if power is not None:
+            now = copies * compat.assemble_scalar(power, comm)
+            previous_time = history.rows[-1]["time"] if history.rows else t
+            pressure_work[0] += 0.5 * (pressure_work[1] + now) * (t - previous_time)
+            pressure_work[1] = now
+        total = kinetic + strain_energy - pressure_work[0]
         history.append({"step": step, "time": t, "time_s": t * scene.time_scale, **measures.evaluate(),
-                        "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
-                        "total_energy_j": (kinetic + strain_energy) * energy_scale, "newton_iterations": iterations})
+                        "kinetic_energy": kinetic, "strain_energy": strain_energy, "pressure_work": pressure_work[0],
+                        "total_energy": total, "total_energy_j": total * energy_scale, "newton_iterations": iterations})
         if writer and (step == 0 or (every and step % every == 0)):
             writer.append(t)
 
     record(0, 0.0, 0)
-    log(f"released at t = 0: rim polar angle {history.rows[0]['rim_polar_angle']:.6g} (reference "
+    log(f"released at t = 0{' (the inner pressure kept)' if kept else ''}: rim polar angle {history.rows[0]['rim_polar_angle']:.6g} (reference "
         f"{scene.geometry.rim_angle:.6g}); integrating to t = {end:.4g} by generalised-alpha "
         f"(rho_inf = {settings.rho_inf}, step {dt:.4g})")
 
