@@ -172,3 +172,15 @@ def test_bubble_in_water_two_ranks(tmp_path):
     summaries = summaries_serial_and_two_ranks(tmp_path, BUBBLE, ["output.fields=false"])
     serial, parallel = (summaries[n]["results"]["breathing_frequency"] for n in (1, 2))
     assert parallel == pytest.approx(serial, rel=1e-6)
+
+
+def test_collapse_in_water_at_the_thesis_load_stops_at_buckling(tmp_path):
+    """At p = 0.01 mu the water's momentum drives the thin shell past its buckling load after the first return.
+
+    The run must not return a spherical answer past that point: it stops
+    with the failed step, says that the non-spherical motion had grown (the
+    shell was buckling), and writes no results.
+    """
+    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + ["load.inner_pressure=2e5", "study.end_periods=1.3"], BUBBLE)
+    assert summary["converged"] is False and "results" not in summary
+    assert "buckling" in summary["failure"] and "non-spherical motion had grown" in summary["failure"]

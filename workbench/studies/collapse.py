@@ -164,6 +164,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         with checkpoints:
             steps = dynamics.run(on_step, "for a load near the limit pressure the motion is large; try more steps per period",
                                  resume=resume, track=checkpoints.enabled)
+    except DynamicsError as error:
+        raise DynamicsError(f"{error}{buckling_context(history)}") from None
     finally:
         if writer:
             writer.close()
@@ -228,6 +230,17 @@ def run(scene: Scene, out: RunOutput) -> dict:
         files += plots.collapse_plots(out.directory, scene, history, motion, linear,
                                       radial.linear_inflation(p_hat, ratio, nu))
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
+
+
+def buckling_context(history) -> str:
+    """A sentence for a failed step when the non-spherical part of the motion had grown: the shell buckled."""
+    spread = history.column("inner_spread")
+    amplitude = abs(history.rows[0]["inner_radial_displacement"])
+    if not amplitude or spread.max() < 0.01 * amplitude:
+        return ""
+    return (f". Before the failure the non-spherical motion had grown from {spread[0]:.2g} to {spread[-1]:.2g} R_I "
+            f"(RMS over the inner face, {spread[-1] / amplitude:.1%} of the initial displacement): the compressed shell "
+            f"was buckling, so a spherical answer does not exist past this point (history.csv, inner_spread)")
 
 
 def rest_displacements(scene: Scene) -> tuple[float, float]:
