@@ -7,6 +7,7 @@ import logging
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -61,3 +62,16 @@ def summaries_serial_and_two_ranks(tmp_path: Path, scene_file: Path, sets: list[
         assert result.stdout.count("done in") == 1  # progress from rank 0 only
         summaries[ranks] = json.loads((out / "summary.json").read_text())
     return summaries
+
+
+def wait_for_checkpoint(out: Path, step: int, process: subprocess.Popen) -> dict:
+    """Poll a running case until its checkpoint/latest.json names a step >= ``step``; its metadata."""
+    path = out / "checkpoint" / "latest.json"
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if path.is_file():
+            meta = json.loads(path.read_text())
+            if meta["step"] >= step:
+                return meta
+        time.sleep(0.02)
+    raise AssertionError(f"no checkpoint at step {step} (exit status {process.poll()})")

@@ -6,13 +6,12 @@ import csv
 import json
 import signal
 import subprocess
-import time
 import xml.etree.ElementTree as ElementTree
 
 import h5py
 import pytest
 
-from conftest import MPI_ENV, REPO, WORKBENCH, command
+from conftest import MPI_ENV, REPO, WORKBENCH, command, wait_for_checkpoint
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
@@ -31,18 +30,6 @@ def _start(out, ranks: int = 1) -> subprocess.Popen:
     prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
     return subprocess.Popen(prefix + WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
-
-
-def _wait_for_checkpoint(out, step: int, process: subprocess.Popen) -> dict:
-    path = out / "checkpoint" / "latest.json"
-    deadline = time.time() + 300
-    while time.time() < deadline and process.poll() is None:
-        if path.is_file():
-            meta = json.loads(path.read_text())
-            if meta["step"] >= step:
-                return meta
-        time.sleep(0.02)
-    raise AssertionError(f"no checkpoint at step {step} (exit status {process.poll()})")
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +75,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     full_out, full_summary = uninterrupted
     out = tmp_path / "killed"
     process = _start(out)
-    _wait_for_checkpoint(out, 15, process)
+    wait_for_checkpoint(out, 15, process)
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not (out / "summary.json").exists()
@@ -118,7 +105,7 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
     """
     out = tmp_path / "term"
     process = _start(out, ranks)
-    _wait_for_checkpoint(out, 5, process)
+    wait_for_checkpoint(out, 5, process)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=300)
     assert process.returncode == 3 if ranks == 1 else process.returncode != 0, stderr

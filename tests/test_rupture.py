@@ -72,3 +72,34 @@ def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
     results = json.loads((out / "summary.json").read_text())["results"]
     assert results["energy_drift"] < 5e-3
     assert results["final_rim_polar_angle"] < 2 * math.pi / 3 - 0.1  # the cut hoop tension pulls the rim back north
+
+
+def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
+    """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
+    gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step once."""
+    import csv
+    import signal
+    import subprocess
+
+    from conftest import MPI_ENV, WORKBENCH, wait_for_checkpoint
+
+    sets = SHORT + ["study.rho_inf=0.9", "study.end_periods=1.5", "output.checkpoint_every=5", "output.plots=false"]
+    args = []
+    for item in sets:
+        args += ["--set", item]
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    assert command(["run", str(RUPTURE), "--out", str(full), "--quiet", *args]).returncode == 0
+    process = subprocess.Popen(WORKBENCH + ["run", str(RUPTURE), "--out", str(killed), "--quiet", *args], cwd=REPO,
+                               env=MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_for_checkpoint(killed, 10, process)
+    process.send_signal(signal.SIGKILL)
+    assert process.wait() == -signal.SIGKILL  # killed mid-run, not finished
+    assert not (killed / "summary.json").exists()
+    resumed = command(["run", str(RUPTURE), "--out", str(killed), "--quiet", "--resume", *args])
+    assert resumed.returncode == 0, resumed.stderr
+    expected, got = (json.loads((d / "summary.json").read_text())["results"] for d in (full, killed))
+    for key in ("final_rim_polar_angle", "min_rim_polar_angle", "max_rim_polar_angle"):
+        assert got[key] == pytest.approx(expected[key], rel=1e-6)
+    with open(killed / "history.csv", newline="") as handle:
+        steps = [int(row["step"]) for row in csv.DictReader(handle)]
+    assert steps == list(range(len(steps)))

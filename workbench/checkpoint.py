@@ -156,6 +156,20 @@ class Checkpointing:
         history.restore(state.step)
         return writer.resume(state.time, state.step) if writer else []
 
+    def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None,
+                  writer, history, every: int) -> int:
+        """Run the time loop under these checkpoints; the field file is closed however it ends, and the last
+        state gets a snapshot when ``every`` (snapshot interval) did not land on it. Returns the step count."""
+        try:
+            with self:
+                steps = dynamics.run(on_step, hint, resume=resume, track=self.enabled)
+        finally:
+            if writer:
+                writer.close()
+        if writer and every and steps % every:
+            writer.append(history.rows[-1]["time"])
+        return steps
+
     def _request_stop(self, signum, frame) -> None:
         self._stop = True
 

@@ -161,16 +161,10 @@ def run(scene: Scene, out: RunOutput) -> dict:
                 f"{state.newton_iterations} Newton its, {state.seconds:.2f} s/step")
 
     try:
-        with checkpoints:
-            steps = dynamics.run(on_step, "for a load near the limit pressure the motion is large; try more steps per period",
-                                 resume=resume, track=checkpoints.enabled)
+        steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
+                                      "more steps per period", resume, writer, history, every)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
-    finally:
-        if writer:
-            writer.close()
-    if writer and every and steps % every:
-        writer.append(history.rows[-1]["time"])
 
     t = history.column("time")
     energy = history.column("total_energy")

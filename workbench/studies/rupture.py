@@ -21,6 +21,7 @@ import ufl
 
 from forms.loads import FollowerPressure
 from workbench import compat, plots
+from workbench.checkpoint import Checkpointing
 from workbench.dynamics import Elastodynamics, StepState
 from workbench.outputs import RunOutput
 from workbench.meridian import OpenShellFields
@@ -31,6 +32,7 @@ from workbench.studies import collapse, open_angle, study_summary
 MODELS = ("neo-hookean",)
 EFFECTS: tuple[str, ...] = ()
 SECTORS = open_angle.SECTORS
+CHECKPOINTS = True  # output.checkpoint_every and `workbench run --resume`, with the pressure released
 
 
 def validate(scene: Scene) -> None:
@@ -40,6 +42,10 @@ def validate(scene: Scene) -> None:
                          "(use \"traction\" or \"self-equilibrated\")")
     open_angle.validate(scene)
     collapse.time_settings(scene, breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio))
+    collapse.check_checkpoints(scene)
+    if scene.output.checkpoint_every and not scene.study.release_pressure and scene.pressure_ratio:
+        raise ValueError(f"{scene.source}: output.checkpoint_every: a kept pressure's accumulated work is not "
+                         f"checkpointed; release it (study.release_pressure = true) or run without checkpoints")
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
@@ -48,8 +54,13 @@ def run(scene: Scene, out: RunOutput) -> dict:
     omega_1 = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
     dt, end = collapse.time_settings(scene, omega_1)
     problem = open_angle.setup(scene, comm, log)
-    log("loading the open shell (the initial state)")
-    problem.ramp(log, lambda step: None)
+    checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
+
+    def load() -> None:
+        log("loading the open shell (the initial state)")
+        problem.ramp(log, lambda step: None)
+
+    resume = checkpoints.initial_state(load, log)
     disc = problem.disc
     if scene.load.support == "none":
         disc.bcs.remove(problem.support_bc)
@@ -66,7 +77,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
     history = out.history()
     writer = OpenShellFields(disc, problem.material, out.directory) if scene.output.fields else None
-    files = writer.start() if writer else []
+    files = checkpoints.open_outputs(resume, history, writer)
     every = scene.output.snapshot_every
 
     def record(step: int, t: float, iterations: int) -> None:
@@ -84,21 +95,18 @@ def run(scene: Scene, out: RunOutput) -> dict:
         if writer and (step == 0 or (every and step % every == 0)):
             writer.append(t)
 
-    record(0, 0.0, 0)
+    if resume is None:
+        record(0, 0.0, 0)
     log(f"released at t = 0{' (the inner pressure kept)' if kept else ''}: rim polar angle {history.rows[0]['rim_polar_angle']:.6g} (reference "
         f"{scene.geometry.rim_angle:.6g}); integrating to t = {end:.4g} by generalised-alpha "
         f"(rho_inf = {settings.rho_inf}, step {dt:.4g})")
 
     def on_step(state: StepState) -> None:
         record(state.step, state.time, state.newton_iterations)
+        checkpoints.after_step(dynamics)
 
-    try:
-        steps = dynamics.run(on_step, "an unfolding rim moves fast near the rim; try a finer time step")
-    finally:
-        if writer:
-            writer.close()
-    if writer and every and steps % every:
-        writer.append(history.rows[-1]["time"])
+    steps = checkpoints.integrate(dynamics, on_step, "an unfolding rim moves fast near the rim; try a finer time step",
+                                  resume, writer, history, every)
     energy = history.column("total_energy")
     rim = history.column("rim_polar_angle")
     results = {
