@@ -106,6 +106,8 @@ def test_effect_a_study_does_not_simulate_is_refused():
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 IN_WATER_COLLAPSE = ["study.type=\"collapse\"", "output.fields=false"]
+#: In-plane 0.12 R_I: the breathing motion has no in-plane variation, so this coarse mesh keeps it to ~1e-5.
+COARSE = ["geometry.mesh_size=1.2e-7"]
 
 
 def test_small_collapse_in_water_is_the_linear_mode(tmp_path):
@@ -117,7 +119,8 @@ def test_small_collapse_in_water_is_the_linear_mode(tmp_path):
     within 0.5 % of pi/(2 omega) of the shell-gas-liquid reference (measured
     1.5e-4), 6.6 times the vacuum shell's.
     """
-    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + ["load.inner_pressure=2000", "study.end_periods=0.6"], BUBBLE)
+    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + COARSE + ["load.inner_pressure=2000", "study.end_periods=0.6"],
+                             BUBBLE)
     assert summary["converged"], summary.get("failure")
     assert {"Liquid(outer)", "Gas(inner)"} <= set(summary["terms_built"])
     assert "FollowerPressure(outer)" not in summary["terms_built"]  # the liquid carries the ambient pressure
@@ -133,7 +136,7 @@ def test_shell_viscosity_decay_rate(tmp_path):
     within 2 % of Im(omega) of the viscoelastic frequency equation (measured
     0.3 %), and the damped collapse time pi/2 + atan(delta/w) over w within 1 %.
     """
-    summary = run_in_process(tmp_path, ["shell_viscosity.viscosity=0.005", "load.inner_pressure=2000",
+    summary = run_in_process(tmp_path, COARSE + ["shell_viscosity.viscosity=0.005", "load.inner_pressure=2000",
                                         "study.end_periods=2.6", "study.steps_per_period=60"], COLLAPSE)
     assert summary["terms_built"] == ["NeoHookean", "ShellViscosity", "Inertia"]
     error = summary["error"]["bubble_linear"]
@@ -159,7 +162,7 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     water = ["liquid.viscosity=1e-3", "load.inner_pressure=0", "ultrasound.amplitude=1000"]
     bubble = bubble_reference(load_scene(BUBBLE, water + ["ultrasound.frequency=1e6"]))
     frequency = ratio * breathing_frequency(bubble).real / (2 * math.pi)
-    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + water + [
+    summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + COARSE + water + [
         f"ultrasound.frequency={frequency}", "study.end_periods=3", "study.steps_per_period=60"], BUBBLE)
     assert summary["error"]["bubble_linear"]["forced_amplitude_m"] < 0.02
     resonant = abs(forced_response(bubble, 2 * math.pi * frequency / ratio, 1000.0)[0])
