@@ -20,6 +20,7 @@ import numpy as np
 import ufl
 
 from forms.loads import FollowerPressure
+from forms.volume import current_normal
 from workbench import compat, plots
 from workbench.checkpoint import Checkpointing
 from workbench.dynamics import Elastodynamics, StepState
@@ -69,7 +70,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     dynamics = Elastodynamics(disc, (problem.material, *kept), settings, problem.timings)
     ctx = disc.ctx
     # the pressure's traction on the shell is -p J F^-T N (N out of the shell, into the cavity)
-    power = compat.compile_form(-problem.pressure * ufl.dot(dynamics.velocity, ufl.det(ctx.F) * ufl.inv(ctx.F).T * ctx.N)
+    power = compat.compile_form(-problem.pressure * ufl.dot(dynamics.velocity, current_normal(ctx))
                                 * ctx.ds_group("inner")) if kept else None
     pressure_work = [0.0, 0.0]  # accumulated work of the kept pressure, and its power at the last step
     measures = open_angle.OpenShellMeasures(problem)
