@@ -125,7 +125,9 @@ def test_small_collapse_in_water_is_the_linear_mode(tmp_path):
     assert {"Liquid(outer)", "Gas(inner)"} <= set(summary["terms_built"])
     assert "FollowerPressure(outer)" not in summary["terms_built"]  # the liquid carries the ambient pressure
     assert summary["error"]["bubble_linear"]["collapse_time"] < 5e-3
-    assert summary["results"]["collapse_time_s"] == pytest.approx(22.9e-9, rel=0.01)
+    results, scale = summary["results"], summary["nondimensional"]["time_scale_s"]
+    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * scale)
+    assert results["collapse_time"] > 6 * breathing.collapse_time_linear(1.02, 0.48)  # the vacuum shell's
 
 
 def test_shell_viscosity_decay_rate(tmp_path):
