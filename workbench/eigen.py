@@ -96,6 +96,8 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
         value = eps.getEigenpair(i, vector)
         pairs.append(Eigenpair(float(value.real), vector, float(eps.computeError(i))))
     eps.destroy()
+    if low_rank:
+        shifted.destroy()
     pairs.sort(key=lambda pair: abs(pair.omega_squared - target))
     return sorted(pairs[:count], key=lambda pair: pair.omega_squared)
 
