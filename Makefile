@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run test bench readme clean
+.PHONY: setup debs run test test-hard bench readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -40,8 +40,12 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(VENV)/bin/workbench run $(SCENE)
 
+# The default suite leaves out the hard cases (runs/hard/) and the accuracy ladders; CI runs both.
 test: setup
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest -m "not hard and not ladder" $(PYTEST_ARGS)
+
+test-hard: setup
+	$(PY) -m pytest -m "hard or ladder" $(PYTEST_ARGS)
 
 bench: setup
 	$(PY) benchmarks/inflation.py

@@ -75,3 +75,40 @@ def wait_for_checkpoint(out: Path, step: int, process: subprocess.Popen) -> dict
                 return meta
         time.sleep(0.02)
     raise AssertionError(f"no checkpoint at step {step} (exit status {process.poll()})")
+
+
+def assert_finite_outputs(directory: Path) -> int:
+    """Every number a run wrote under ``directory`` (JSON, CSV, HDF5) is finite; the count of files scanned.
+
+    Hard cases use this: a run may fail, but it must never write NaN or Inf."""
+    import csv
+    import math
+
+    import h5py
+    import numpy as np
+
+    def reject(token: str):
+        raise AssertionError(f"{path}: non-finite number {token}")
+
+    scanned = 0
+    for path in sorted(Path(directory).rglob("*")):
+        if path.suffix == ".json":
+            json.loads(path.read_text(), parse_constant=reject)
+        elif path.suffix == ".csv":
+            for row in csv.reader(path.read_text().splitlines()):
+                for cell in row:
+                    try:
+                        value = float(cell)
+                    except ValueError:
+                        continue
+                    assert math.isfinite(value), f"{path}: non-finite value {cell!r}"
+        elif path.suffix == ".h5":
+            with h5py.File(path, "r") as h5:
+                def check(name, item):
+                    if isinstance(item, h5py.Dataset) and np.issubdtype(item.dtype, np.floating):
+                        assert np.isfinite(item[()]).all(), f"{path}:{name}: NaN or Inf"
+                h5.visititems(check)
+        else:
+            continue
+        scanned += 1
+    return scanned
