@@ -6,6 +6,7 @@ at the quadrature points; a solve is only "converged" if all of these hold.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -25,6 +26,9 @@ def _reason_names(enum) -> dict[int, str]:
 
 SNES_REASONS = _reason_names(PETSc.SNES.ConvergedReason)
 KSP_REASONS = _reason_names(PETSc.KSP.ConvergedReason)
+#: MUMPS fill-reducing orderings, by ICNTL(7) value, that Debian's MUMPS has (it is built without METIS and SCOTCH).
+MUMPS_ORDERINGS = {"amd": 0, "amf": 2, "pord": 4, "qamd": 6, "auto": 7}
+_FACTOR_PREFIXES = (f"workbench_lu_{n}_" for n in itertools.count())
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,7 @@ class LinearSolver:
 
     name: str = "mumps"
     rtol: float = 1e-10  # for the iterative choice only
+    ordering: str = "amf"  # MUMPS only: a key of MUMPS_ORDERINGS
 
     @property
     def needs_near_nullspace(self) -> bool:
@@ -47,7 +52,12 @@ class LinearSolver:
             if self.name == "mumps":
                 pc.setFactorSetUpSolverType()
                 factor = pc.getFactorMatrix()
-                factor.setMumpsIcntl(7, 2)  # AMF ordering: Debian's MUMPS has no METIS
+                # PETSc 3.18 drops an ICNTL(7) set on the factor before the analysis (it reads back 7, auto; measured
+                # in benchmarks/inflation.py, column "linear solver"), so the ordering goes through the options
+                # database, under a prefix of this factor's own.
+                prefix = next(_FACTOR_PREFIXES)
+                factor.setOptionsPrefix(prefix)
+                PETSc.Options().setValue(f"{prefix}mat_mumps_icntl_7", MUMPS_ORDERINGS[self.ordering])
                 factor.setMumpsIcntl(24, 1)  # detect null pivots instead of dividing by them
         elif self.name == "gmres-gamg":
             ksp.setType("gmres")

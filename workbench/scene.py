@@ -294,6 +294,8 @@ FIELDS: tuple[Field, ...] = (
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
+    _field("solver.mumps_ordering", ("amd", "amf", "pord", "qamd", "auto"), "", "amf",
+           doc="MUMPS fill-reducing ordering (ICNTL(7)); Debian's MUMPS has no METIS or SCOTCH"),
     _field("solver.line_search", ("basic", "bt", "l2"), "", "basic",
            doc="PETSc SNES line search; basic = full Newton steps, with load cutback on failure (bt damps thin shells to ~25 iterations a step)"),
     _field("solver.rtol", float, "1", 1e-9, gt(0), lt(1), doc="relative tolerance on the residual norm"),

@@ -40,7 +40,7 @@ def newton_settings(scene: Scene) -> NewtonSettings:
         atol=s.atol,
         max_iterations=s.max_iterations,
         line_search=s.line_search,
-        linear_solver=LinearSolver(s.linear_solver),
+        linear_solver=LinearSolver(s.linear_solver, ordering=s.mumps_ordering),
         quadrature_degree=s.quadrature_degree,
     )
 
