@@ -131,14 +131,8 @@ class NewtonSolver:
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
         self._x = self._b.duplicate()
-        self.snes = PETSc.SNES().create(comm)
-        prefix = f"workbench_newton_{id(self)}_"
-        self.snes.setOptionsPrefix(prefix)
-        PETSc.Options().setValue(f"{prefix}snes_linesearch_type", settings.line_search)
-        self.snes.setType("newtonls")
-        self.snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
+        self.snes = newton_snes(comm, settings, f"workbench_newton_{id(self)}_")
         self.snes.setFunction(self._assemble_residual, self._b)
-        self.snes.setMaxLinearSolveFailures(1)
         if coupling:
             self._operator = LowRankOperator(self._A)
             self.snes.setJacobian(self._assemble_jacobian, self._operator.as_matrix(), self._A)
@@ -175,17 +169,9 @@ class NewtonSolver:
         start = time.perf_counter()
         self.u.vector.copy(self._x)
         assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
-        try:
-            self.snes.solve(None, self._x)
-            snes_reason = self.snes.getConvergedReason()
-            reason = SNES_REASONS.get(snes_reason, str(snes_reason))
-        except PETSc.Error as error:  # e.g. a factorisation that PETSc raises on
-            snes_reason, reason = -1, f"PETSc error {error.ierr} in the linear solve"
+        snes_reason, reason = run_snes(self.snes, self._x)
         self._x.copy(self.u.vector)
         compat.scatter_forward(self.u)
-        ksp_reason = self.snes.getKSP().getConvergedReason()
-        if snes_reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
-            reason += f" (KSP: {KSP_REASONS.get(ksp_reason, ksp_reason)})"
         norm = self.snes.getFunctionNorm()
         min_det = self._det_F.evaluate()
         converged = snes_reason > 0 and np.isfinite(norm)
@@ -203,6 +189,32 @@ class NewtonSolver:
             min_det_F=min_det,
             seconds=elapsed,
         )
+
+
+def newton_snes(comm, settings: NewtonSettings, prefix: str) -> PETSc.SNES:
+    """A newtonls SNES with the settings' tolerances and line search under its own options prefix."""
+    snes = PETSc.SNES().create(comm)
+    snes.setOptionsPrefix(prefix)
+    PETSc.Options().setValue(f"{prefix}snes_linesearch_type", settings.line_search)
+    snes.setType("newtonls")
+    snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
+    snes.setMaxLinearSolveFailures(1)
+    return snes
+
+
+def run_snes(snes: PETSc.SNES, x: PETSc.Vec) -> tuple[int, str]:
+    """Solve from x (left at the last iterate); the SNES converged reason and its name, with the KSP's if the
+    linear solve failed. A PETSc error (e.g. a factorisation PETSc raises on) is a failure, reason -1."""
+    try:
+        snes.solve(None, x)
+    except PETSc.Error as error:
+        return -1, f"PETSc error {error.ierr} in the linear solve"
+    snes_reason = snes.getConvergedReason()
+    reason = SNES_REASONS.get(snes_reason, str(snes_reason))
+    if snes_reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
+        ksp_reason = snes.getKSP().getConvergedReason()
+        reason += f" (KSP: {KSP_REASONS.get(ksp_reason, ksp_reason)})"
+    return snes_reason, reason
 
 
 def rigid_body_modes(V, template: PETSc.Vec) -> PETSc.NullSpace:

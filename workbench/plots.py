@@ -213,3 +213,26 @@ def rupture_plot(directory: Path, scene, history) -> list[str]:
     fig.suptitle(f"rupture: open shell released at t = 0, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, "
                  f"rho_inf = {scene.study.rho_inf}")
     return [_save(fig, directory / "rupture.png")]
+
+
+def pressure_volume_plot(directory: Path, scene, history, limit: tuple[float, float] | None,
+                         limit_1d: tuple[float, float]) -> list[str]:
+    """The volume-controlled pressure-stretch curve with the 1D one and both limit points (pressure_volume.png)."""
+    stretch = history.column("inner_stretch")
+    order = np.argsort(stretch)
+    fine = np.linspace(1.0, stretch.max(), 200)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.plot(fine, radial.inflation_pressures(fine, scene.outer_ratio, scene.material.poisson_ratio), "-",
+            color="tab:orange", label="1D nonlinear (scipy, displacement control)")
+    ax.plot(stretch[order], history.column("pressure_ratio")[order], "o", ms=4, color="tab:blue",
+            label="3D, volume control")
+    ax.plot(*limit_1d, "x", ms=10, color="tab:orange", label=f"1D limit p_max/mu = {limit_1d[1]:.6g}")
+    if limit:
+        ax.plot(*limit, "+", ms=12, color="tab:blue", label=f"3D limit p_max/mu = {limit[1]:.6g} at s = {limit[0]:.4f}")
+    ax.set_xlabel("inner stretch s = (V / V_0)^(1/3)")
+    ax.set_ylabel("p / mu")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"R_O/R_I = {scene.outer_ratio:.4g}, nu = {scene.material.poisson_ratio}: pressure-volume curve",
+                 fontsize=9)
+    return [_save(fig, directory / "pressure_volume.png")]

@@ -26,7 +26,8 @@ Three solutions are provided:
   until (2.100) holds at Y_O.
 
 ``limit_pressure`` gives the maximum of p_hat over the inner stretch y(1)
-(the limit point of pressure control).
+(the limit point of pressure control), ``inflation_pressures`` the whole
+pressure-stretch curve through it (displacement control).
 """
 
 from __future__ import annotations
@@ -368,37 +369,62 @@ def nonlinear_inflation(
     raise ValueError(f"method must be 'bvp' or 'shooting', got {method!r}")
 
 
+class StretchControl:
+    """Displacement control of the 1D shell: p_hat = -P_r(1)/y(1)^2 for a prescribed inner stretch y(1).
+
+    Each stretch's BVP (y(1) given, P_r(Y_O) = 0) is started from the solved
+    stretch nearest to it (the linear solution for the first)."""
+
+    def __init__(self, outer_ratio: float, nu: float):
+        self.outer_ratio, self.nu = outer_ratio, nu
+        self.beta = _check_shell(outer_ratio, nu)
+        A, B = _linear_coefficients(outer_ratio, self.beta)
+        self._linear = linear_inflation(0.05 / (A + B), outer_ratio, nu)
+        self._solved: dict[float, Any] = {}
+
+    def pressure(self, stretch: float) -> float:
+        """p_hat at inner stretch y(1) = ``stretch`` (RuntimeError if the BVP fails)."""
+        if stretch == 1.0:
+            return 0.0
+        if self._solved:
+            near = min(self._solved, key=lambda s: abs(s - stretch))
+            mesh = self._solved[near].x
+            y0, P0 = self._solved[near].sol(mesh)
+            guess = np.vstack([np.cbrt(y0**3 + stretch**3 - near**3), P0])
+        else:
+            lin = self._linear
+            mesh = lin.Y
+            guess = np.vstack([lin.y, lin.tau_rr * lin.y**2 / lin.Y**2])
+        sol = _solve_radial_bvp(self.beta, self.outer_ratio, lambda za: za[0] - stretch, mesh, guess, 1e-10)
+        if sol is None:
+            raise RuntimeError(
+                f"displacement-controlled BVP failed at y(1)={stretch} for Y_O={self.outer_ratio}, nu={self.nu}"
+            )
+        self._solved[stretch] = sol
+        return -sol.y[1, 0] / stretch**2
+
+
+def inflation_pressures(stretches, outer_ratio: float, nu: float) -> np.ndarray:
+    """p_hat = p/mu of the 1D equilibrium at each inner stretch y(1) (the pressure-volume curve, both branches).
+
+    Displacement control: solved in increasing order of stretch, each from its
+    nearest solved neighbour, so that the curve is followed through the limit point."""
+    pressure = StretchControl(outer_ratio, nu).pressure
+    stretches = np.asarray(stretches, dtype=float)
+    out = np.empty_like(stretches)
+    for i in np.argsort(stretches):
+        out[i] = pressure(float(stretches[i]))
+    return out
+
+
 def limit_pressure(outer_ratio: float, nu: float) -> tuple[float, float]:
     """Maximum inner pressure p_hat_max = p_max/mu and the inner stretch y(1) at which it occurs.
 
-    Displacement control: for a prescribed y(1) the BVP (y(1) given,
-    P_r(Y_O) = 0) is solved and p_hat = -P_r(1)/y(1)^2 read from the inner
-    condition.  The stretch is stepped (continuation from the nearest solved
-    stretch) until p_hat decreases, and the maximum is refined by
-    minimize_scalar (bounded) on the last three steps.
+    Displacement control (``StretchControl``): the stretch is stepped
+    (continuation from the nearest solved stretch) until p_hat decreases, and
+    the maximum is refined by minimize_scalar (bounded) on the last three steps.
     """
-    beta = _check_shell(outer_ratio, nu)
-    A, B = _linear_coefficients(outer_ratio, beta)
-    lin = linear_inflation(0.05 / (A + B), outer_ratio, nu)
-    solved: dict[float, Any] = {}
-
-    def pressure(stretch: float) -> float:
-        if solved:
-            near = min(solved, key=lambda s: abs(s - stretch))
-            mesh = solved[near].x
-            y0, P0 = solved[near].sol(mesh)
-            guess = np.vstack([np.cbrt(y0**3 + stretch**3 - near**3), P0])
-        else:
-            mesh = lin.Y
-            guess = np.vstack([lin.y, lin.tau_rr * lin.y**2 / lin.Y**2])
-        sol = _solve_radial_bvp(beta, outer_ratio, lambda za: za[0] - stretch, mesh, guess, 1e-10)
-        if sol is None:
-            raise RuntimeError(
-                f"displacement-controlled BVP failed at y(1)={stretch} for Y_O={outer_ratio}, nu={nu}"
-            )
-        solved[stretch] = sol
-        return -sol.y[1, 0] / stretch**2
-
+    pressure = StretchControl(outer_ratio, nu).pressure
     stretches = [1.0, 1.05]
     pressures = [0.0, pressure(1.05)]
     while pressures[-1] >= pressures[-2]:

@@ -18,6 +18,7 @@ from forms.loads import FollowerPressure
 from forms.material import NeoHookean
 from geometry.shell import build_shell
 from workbench import compat, effects, plots
+from workbench.bordered import VolumeControlSolver
 from workbench.coupling import GlobalCoupling
 from workbench.continuation import Step, step_load
 from workbench.discretisation import Discretisation, discretise
@@ -27,7 +28,7 @@ from workbench.outputs import Log, RunOutput
 from workbench.quantities import Measures
 from workbench.references import radial
 from workbench.scene import Scene
-from workbench.studies import study_summary
+from workbench.studies import pressure_volume, study_summary
 
 RESULT_KEYS = ("inner_radial_displacement", "outer_radial_displacement")
 
@@ -93,9 +94,21 @@ class InflationProblem:
             max_cutbacks=self.scene.study.max_cutbacks,
             on_step=report,
             describe=lambda lam: f"load factor {lam:.6g} (inner p/mu = {lam * target:.6g}, outer {lam * outer_target:.6g})",
-            hint="near the limit pressure of the shell pressure control has no solution",
+            hint=self.limit_hint(),
         )
         return self.steps
+
+    def limit_hint(self) -> str:
+        """What a failed ramp says about the limit point: how close the target is to the 1D limit pressure."""
+        if self.scene.effects_active:
+            return "near the limit pressure of the shell pressure control has no solution"
+        p_max, stretch = radial.limit_pressure(self.scene.outer_ratio, self.scene.material.poisson_ratio)
+        share = self.scene.pressure_ratio / p_max
+        if share < 0.9:
+            return f"the target p/mu is {share:.0%} of the limit pressure p_max/mu = {p_max:.4g}"
+        return (f"the target p/mu = {self.scene.pressure_ratio:.4g} is {share:.1%} of the limit pressure p_max/mu = "
+                f"{p_max:.6g} (1D, at inner stretch {stretch:.3f}): near the limit point pressure control loses its "
+                f"solution (the tangent becomes singular), so the limit was probably reached; {past_the_limit(self.scene, stretch)}")
 
     @property
     def terms(self) -> tuple:
@@ -134,8 +147,12 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     problem = InflationProblem(scene, disc, material, pressure, outer, None, timings, mesh_seconds,
                                effects=effects.static_terms(scene, disc))
     coupling = GlobalCoupling(problem.terms, disc)
-    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene), timings,
-                                  coupling=coupling or None)
+    if scene.study.control == "volume":  # no effects (validate): the pressure is the extra unknown
+        problem.solver = VolumeControlSolver(residual(problem.terms, disc.ctx), disc.u, pressure, disc,
+                                             newton_settings(scene), timings)
+    else:
+        problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene),
+                                      timings, coupling=coupling or None)
     problem.coupling = coupling
     log(f"P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
@@ -147,9 +164,26 @@ EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension")
 
 
 def validate(scene: Scene) -> None:
-    """Cheap physical checks before any output: inner pressure only, below the limit pressure."""
+    """Cheap physical checks before any output: inner pressure only, below the limit pressure (or volume control)."""
     require_inner_pressure_only(scene)
-    check_below_limit(scene)
+    if scene.study.control == "volume":
+        require_volume_control_scope(scene)
+    else:
+        check_below_limit(scene)
+
+
+def require_volume_control_scope(scene: Scene) -> None:
+    """Volume control makes the inner pressure an unknown; it traces the bare shell (no effects)."""
+    if scene.load.inner_pressure:
+        raise ValueError("load.inner_pressure: under study.control = \"volume\" the inner pressure is solved for "
+                         "(the cavity volume is prescribed by study.target_stretch); set it to 0")
+    if scene.solver.linear_solver not in ("mumps", "superlu_dist"):
+        raise ValueError(f"solver.linear_solver: volume control factorises the bordered (indefinite) matrix of the "
+                         f"displacement and the pressure; use \"mumps\" or \"superlu_dist\", not {scene.solver.linear_solver!r}")
+    if scene.effects_active:
+        raise ValueError(f"{', '.join(f'[{n}]' for n in scene.effects_active)}: study.control = \"volume\" traces the "
+                         f"bare shell's pressure-volume curve (its 1D reference has no effects); remove the table or "
+                         f"use pressure control")
 
 
 def require_inner_pressure_only(scene: Scene) -> None:
@@ -166,9 +200,19 @@ def check_below_limit(scene: Scene) -> tuple[float, float]:
         raise ValueError(
             f"load.inner_pressure: p/mu = {scene.pressure_ratio:.4g} is at or above the limit pressure "
             f"p_max/mu = {p_max:.4g} of this shell (reached at inner stretch {stretch:.3f}); under pressure "
-            f"control no equilibrium exists past it. Lower the pressure below {p_max * scene.material.shear_modulus:.4g} Pa"
+            f"control no equilibrium exists past it. Lower the pressure below {p_max * scene.material.shear_modulus:.4g} Pa, "
+            f"or {past_the_limit(scene, stretch)}"
         )
     return p_max, stretch
+
+
+def past_the_limit(scene: Scene, stretch: float) -> str:
+    """How to follow the shell past its limit point: the inflation study under volume control."""
+    how = (f"study.type = \"inflation\" with study.control = \"volume\", study.target_stretch > {stretch:.3f} (the inner "
+           f"stretch to reach) and load.inner_pressure = 0, as in runs/limit_point.toml")
+    if scene.study.type == "inflation":
+        return f"to go past the limit point use volume control: {how}"
+    return f"to trace the states past the limit point run {how} (the {scene.study.type} study starts from a pressure-controlled equilibrium)"
 
 
 def references(scene: Scene) -> tuple[radial.RadialState | None, radial.RadialState]:
@@ -213,6 +257,8 @@ def relative_errors(results: dict, reference: dict) -> dict:
 def run(scene: Scene, out: RunOutput) -> dict:
     """The inflation study; returns the study's part of summary.json."""
     comm, log = out.comm, out.log
+    if scene.study.control == "volume":
+        return pressure_volume.run(scene, out, setup(scene, comm, log))
     p_max, limit_stretch = check_below_limit(scene)
     linear_state, nonlinear_state = references(scene)
     refs = {"radial_1d": _radial_results(nonlinear_state)}
