@@ -110,6 +110,27 @@ def build_shell(
 
 def mesh_model(comm: MPI.Comm, build, outer_ratio: float, sector: str, h: float, geometric_order: int) -> ShellMesh:
     """Run ``build()`` (geometry, named groups, optional size fields) on rank 0, mesh it, distribute it."""
+
+    def build_and_mesh() -> None:
+        build()
+        set_mesh_sizes(h)
+        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+        gmsh.model.mesh.generate(3)
+        gmsh.model.mesh.setOrder(geometric_order)
+
+    return distribute(comm, build_and_mesh, lambda: _report(outer_ratio, h, geometric_order, sector), sector, outer_ratio)
+
+
+def set_mesh_sizes(h: float) -> None:
+    """Gmsh's element size between h/4 and h (units of R_I), not refined by curvature."""
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", 0.25 * h)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+
+
+def distribute(comm: MPI.Comm, build, describe, sector: str, outer_ratio: float) -> ShellMesh:
+    """Run ``build()`` on rank 0 (it leaves a meshed gmsh model with named groups) and distribute the mesh;
+    ``describe()`` (on rank 0, after the build) gives its MeshReport."""
     report = None
     gmsh.initialize()
     try:
@@ -117,13 +138,7 @@ def mesh_model(comm: MPI.Comm, build, outer_ratio: float, sector: str, h: float,
             gmsh.option.setNumber("General.Terminal", 0)
             gmsh.model.add("shell")
             build()
-            gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-            gmsh.option.setNumber("Mesh.MeshSizeMin", 0.25 * h)
-            gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-            gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-            gmsh.model.mesh.generate(3)
-            gmsh.model.mesh.setOrder(geometric_order)
-            report = _report(outer_ratio, h, geometric_order, sector)
+            report = describe()
         mesh, cell_tags, facet_tags = compat.gmsh_model_to_mesh(gmsh.model, comm, 0)
         if comm.rank == 0:
             gmsh.model.remove()

@@ -175,8 +175,10 @@ class NewtonSolver:
         norm = self.snes.getFunctionNorm()
         min_det = self._det_F.evaluate()
         converged = snes_reason > 0 and np.isfinite(norm)
-        if converged and not min_det > 0.0:
-            converged, reason = False, f"det F = {min_det:.3g} <= 0 at a quadrature point"
+        if not min_det > 0.0:
+            inverted = f"det F = {min_det:.3g} <= 0 at a quadrature point (an element inverted)"
+            reason = inverted if converged else f"{reason}; at the last iterate {inverted}"
+            converged = False
         elapsed = time.perf_counter() - start
         assembly = self.timings.assemble_residual + self.timings.assemble_jacobian - assembly_before
         self.timings.solve += elapsed - assembly

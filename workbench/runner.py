@@ -10,6 +10,7 @@ from mpi4py import MPI
 
 from workbench.failures import Interrupted, StudyFailure
 from workbench.outputs import RunOutput, provenance
+from workbench.reference_check import reference_check, warning
 from workbench.scene import Scene
 
 
@@ -41,6 +42,11 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
     try:
         summary.update(study.run(scene, out))
         status = 0
+        check = reference_check(scene, summary.get("error"))
+        if check is not None:
+            summary["reference_check"] = check
+            if not check["passed"]:
+                out.log(warning(check))
     except StudyFailure as error:
         summary.update({"converged": False, "failure": str(error)})
         if isinstance(error, Interrupted):
