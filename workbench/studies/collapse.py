@@ -211,7 +211,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log("against the linear shell-gas-liquid reference: " + ", ".join(
             f"{key} {results[key]:.6g} (error {value:.2e})" for key, value in error["bubble_linear"].items() if value is not None))
     else:
-        radial_1d = {key: getattr(motion, key) for key in METRICS}
+        radial_1d = {key: _reached(getattr(motion, key)) for key in METRICS}
         reference = {"linear": linear, "radial_1d": radial_1d}
         error = {
             "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
@@ -260,6 +260,11 @@ def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | N
     except ValueError as reason:
         log(f"note: no decay rate: {reason}; raise study.end_periods")
         return None
+
+
+def _reached(value: float) -> float | None:
+    """A 1D reference metric, or None where the 1D run ended before it (radial_dynamics gives nan there)."""
+    return None if math.isnan(value) else value
 
 
 def _relative(value: float | None, reference: float | None) -> float | None:
