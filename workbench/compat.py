@@ -192,3 +192,53 @@ def evaluate_at_points(function, points: np.ndarray) -> np.ndarray:
     if np.any(found == 0):
         raise ValueError(f"{int(np.count_nonzero(found == 0))} point(s) lie outside the mesh, e.g. {points[found == 0][0]}")
     return values / found[:, None]
+
+
+def create_vector_block(forms: list) -> PETSc.Vec:
+    """A ghosted block vector for a list of compiled linear forms (one block per field, owned dofs first)."""
+    return dolfinx.fem.petsc.create_vector_block(forms)
+
+
+def create_matrix_block(forms: list) -> PETSc.Mat:
+    """A monolithic matrix for a rectangular list of lists of compiled bilinear forms (None: an empty block)."""
+    return dolfinx.fem.petsc.create_matrix_block(forms)
+
+
+def assemble_residual_block(b: PETSc.Vec, residuals: list, jacobians: list, bcs, x: PETSc.Vec) -> None:
+    """Block b = residual(x) with homogeneous Dirichlet rows (Newton convention), ghosts summed."""
+    with b.localForm() as b_local:
+        b_local.set(0.0)
+    dolfinx.fem.petsc.assemble_vector_block(b, residuals, jacobians, bcs=bcs, x0=x, scale=-1.0)
+
+
+def assemble_matrix_block(A: PETSc.Mat, forms: list, bcs, diagonal: float = 1.0) -> None:
+    """A = the block forms with ``diagonal`` on Dirichlet rows and columns."""
+    A.zeroEntries()
+    dolfinx.fem.petsc.assemble_matrix_block(A, forms, bcs=bcs, diagonal=diagonal)
+    A.assemble()
+
+
+def block_to_functions(x: PETSc.Vec, functions: list) -> None:
+    """Copy a block vector's owned parts into the functions (in block order) and update their ghosts."""
+    maps = [(f.function_space.dofmap.index_map, f.function_space.dofmap.index_map_bs) for f in functions]
+    for f, part in zip(functions, dolfinx.cpp.la.petsc.get_local_vectors(x, maps)):
+        f.x.array[:len(part)] = part
+        f.x.scatter_forward()
+
+
+def functions_to_block(functions: list, x: PETSc.Vec) -> None:
+    """Copy the functions' owned values into a block vector (in block order) and update its ghosts."""
+    maps = [(f.function_space.dofmap.index_map, f.function_space.dofmap.index_map_bs) for f in functions]
+    owned = [f.x.array[:m.size_local * bs] for f, (m, bs) in zip(functions, maps)]
+    dolfinx.cpp.la.petsc.scatter_local_vectors(x, owned, maps)
+    x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
+def first_block(x: PETSc.Vec, function) -> PETSc.Vec:
+    """The first block of a (not necessarily ghosted) block vector as a vector of ``function``'s space."""
+    space = function.function_space
+    size = space.dofmap.index_map.size_local * space.dofmap.index_map_bs
+    part = function.vector.copy()
+    part.array[:] = x.array_r[:size]
+    part.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    return part

@@ -148,13 +148,21 @@ class NewtonSolver:
     def _assemble_residual(self, snes, x: PETSc.Vec, b: PETSc.Vec) -> None:
         start = time.perf_counter()
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        x.copy(self.u.vector)
-        self.u.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        self._vector_to_fields(x)
         if self.coupling:
             self.coupling.update()
         compat.assemble_residual(b, self._residual, self._jacobian, self.bcs, x)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
+
+    def _fields_to_vector(self, x: PETSc.Vec) -> None:
+        """The unknown fields into the SNES vector (a mixed solver has more than u)."""
+        self.u.vector.copy(x)
+
+    def _vector_to_fields(self, x: PETSc.Vec) -> None:
+        """The SNES vector into the unknown fields, ghosts updated."""
+        x.copy(self.u.vector)
+        compat.scatter_forward(self.u)
 
     def _assemble_jacobian(self, snes, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
         start = time.perf_counter()
@@ -167,11 +175,10 @@ class NewtonSolver:
     def solve(self) -> SolveReport:
         """One Newton solve from the current u; u holds the last iterate afterwards."""
         start = time.perf_counter()
-        self.u.vector.copy(self._x)
+        self._fields_to_vector(self._x)
         assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
         snes_reason, reason = run_snes(self.snes, self._x)
-        self._x.copy(self.u.vector)
-        compat.scatter_forward(self.u)
+        self._vector_to_fields(self._x)
         norm = self.snes.getFunctionNorm()
         min_det = self._det_F.evaluate()
         converged = snes_reason > 0 and np.isfinite(norm)

@@ -304,6 +304,8 @@ FIELDS: tuple[Field, ...] = (
            doc="lc-trends: [first, last] surface tension γ = γ_1 = γ_2 of Fig 4.6", when=_LC_TRENDS),
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
+    _field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
+           doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up (`workbench.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
     _field("solver.mumps_ordering", ("amd", "amf", "pord", "qamd", "auto"), "", "amf",
            doc="MUMPS fill-reducing ordering (ICNTL(7)); Debian's MUMPS has no METIS or SCOTCH"),

@@ -5,7 +5,9 @@ run before any output is written), ``run(scene, out) -> dict`` (its part
 of summary.json), ``MODELS``, the ``material.model`` values it can solve, and
 ``EFFECTS``, the optional effects (scene tables such as ``[gas]``) it
 simulates; a scene declaring any other is refused. ``SECTORS``, if defined,
-lists the ``geometry.sector`` values it meshes (default: the closed shells).
+lists the ``geometry.sector`` values it meshes (default: the closed shells);
+``MIXED = True`` says it solves the mixed displacement-pressure form
+(``workbench.mixed``) that ``solver.formulation`` may resolve to near nu = 1/2.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import importlib
 from types import ModuleType
 
 from forms.context import term_names
+from workbench.mixed import refuse_unsupported
 from workbench.scene import CLOSED_SECTORS
 
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
@@ -36,6 +39,7 @@ def check_scope(scene, study: ModuleType) -> None:
     if scene.geometry.sector not in sectors:
         raise ValueError(f"{scene.source}: geometry.sector: study {scene.study.type!r} meshes "
                          f"{' or '.join(map(repr, sectors))}, not {scene.geometry.sector!r}")
+    refuse_unsupported(scene, supported=getattr(study, "MIXED", False))
     unsupported = [name for name in scene.effects_active if name not in study.EFFECTS]
     if unsupported:
         supported = ", ".join(f"[{name}]" for name in study.EFFECTS) or "none"
@@ -51,6 +55,7 @@ def study_summary(problem, results: dict, reference: dict, error: dict, files: l
     return {
         "converged": True,
         "terms_built": term_names(terms) if terms is not None else None,
+        "formulation": getattr(problem, "formulation", "displacement"),
         "dofs": problem.disc.dofs,
         "mesh": problem.disc.shell.report.as_dict(),
         "results": results,

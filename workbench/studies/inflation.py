@@ -18,7 +18,7 @@ from forms.loads import FollowerPressure
 from forms.material import NeoHookean
 from geometry.layered_shell import LAYERED_MESH_SIZE, automatic_layers, build_layered_shell
 from geometry.shell import build_shell
-from workbench import compat, effects, plots
+from workbench import compat, effects, mixed, plots
 from workbench.bordered import VolumeControlSolver
 from workbench.coupling import GlobalCoupling
 from workbench.continuation import Step, step_load
@@ -73,6 +73,12 @@ class InflationProblem:
     steps: list[Step] = field(default_factory=list)
     effects: tuple = ()  # the scene's static effect terms (workbench.effects), built once
     coupling: GlobalCoupling | None = None  # the volume-coupled terms among them (gas)
+    pressure_field: mixed.PressureField | None = None  # the pressure unknown of the mixed formulation, if chosen
+
+    @property
+    def formulation(self) -> str:
+        """``mixed`` (displacement and pressure, workbench.mixed) or ``displacement``."""
+        return "mixed" if self.pressure_field else "displacement"
 
     def ramp(self, log: Log, on_step: Callable[[Step], None] = lambda step: None) -> list[Step]:
         """Step the pressure to the scene's value (raises LoadSteppingError if it cannot)."""
@@ -145,32 +151,42 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
     mesh_seconds = time.perf_counter() - start
     log_mesh(log, shell, mesh_seconds)
     disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
-    material = NeoHookean(scene.material.beta)
+    pressure_field = mixed.pressure_field(shell.mesh) if mixed.formulation(scene) == "mixed" else None
+    material = mixed.material(scene.material.beta, pressure_field) if pressure_field else NeoHookean(scene.material.beta)
     pressure = compat.constant(shell.mesh, 0.0)
     outer = compat.constant(shell.mesh, 0.0) if scene.load.outer_pressure else None
     timings = Timings()
     problem = InflationProblem(scene, disc, material, pressure, outer, None, timings, mesh_seconds,
-                               effects=effects.static_terms(scene, disc))
+                               effects=effects.static_terms(scene, disc), pressure_field=pressure_field)
     coupling = GlobalCoupling(problem.terms, disc)
-    if scene.study.control == "volume":  # no effects (validate): the pressure is the extra unknown
+    if pressure_field is not None:  # bare shell, pressure control (validate)
+        problem.solver = mixed.MixedNewtonSolver(mixed.block_forms(problem.terms, disc.ctx, material), disc.u,
+                                                 pressure_field, disc.bcs, newton_settings(scene), timings)
+    elif scene.study.control == "volume":  # no effects (validate): the pressure is the extra unknown
         problem.solver = VolumeControlSolver(residual(problem.terms, disc.ctx), disc.u, pressure, disc,
                                              newton_settings(scene), timings)
     else:
         problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs, newton_settings(scene),
                                       timings, coupling=coupling or None)
     problem.coupling = coupling
-    log(f"P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
+    log(f"{problem.formulation} formulation" + (f" ({pressure_field.element} pressure, {pressure_field.dofs} dofs)" if pressure_field else "")
+        + f": P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
     return problem
 
 
 MODELS = ("neo-hookean",)
 EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension")
+MIXED = True
 
 
 def validate(scene: Scene) -> None:
     """Cheap physical checks before any output: inner pressure only, below the limit pressure (or volume control)."""
     require_inner_pressure_only(scene)
+    if scene.study.control == "volume" and mixed.formulation(scene) == "mixed":
+        raise ValueError(f"{scene.source}: solver.formulation: volume control has no mixed displacement-pressure form "
+                         f"(resolved from material.poisson_ratio = {scene.material.poisson_ratio}); set "
+                         f"solver.formulation = \"displacement\" or use pressure control")
     if scene.study.control == "volume":
         require_volume_control_scope(scene)
     else:

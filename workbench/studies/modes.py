@@ -23,7 +23,7 @@ import ufl
 
 from forms import residual
 from forms.inertia import Inertia
-from workbench import compat, effects, plots
+from workbench import compat, effects, mixed, plots
 from workbench.coupling import GlobalCoupling
 from workbench.eigen import EigenError, count_below, solve_eigenproblem
 from workbench.fields import ModeWriter
@@ -39,6 +39,7 @@ BREATHING_RADIAL_PARTICIPATION = 0.9
 
 MODELS = ("neo-hookean",)
 EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension", "liquid")
+MIXED = True
 
 
 def validate(scene: Scene) -> None:
@@ -109,9 +110,15 @@ def run(scene: Scene, out: RunOutput) -> dict:
         problem.ramp(log)
     disc = problem.disc
     terms = problem.terms if prestressed else (problem.material,)
-    stiffness, mass, bcs = modal_forms(disc, terms)
-    K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
-    M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
+    if problem.pressure_field:
+        bcs = disc.bcs if disc.shell.sector == "octant" else []
+        K, M = mixed.modal_matrices(disc, problem.pressure_field, terms, problem.material, bcs)
+    else:
+        stiffness, mass, bcs = modal_forms(disc, terms)
+        K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
+        M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
+    # Each pressure dof adds one negative eigenvalue to K - sigma M (its block is negative definite, Haynsworth).
+    pressure_negatives = problem.pressure_field.dofs if problem.pressure_field else 0
     low_rank_K, low_rank_M = effect_rank_one(scene, problem)
     bubble = effects.bubble_reference(scene) if scene.effects_active else None
     omega_target = target_omega(scene) if bubble is None else breathing_frequency(bubble).real * scene.time_scale
@@ -130,6 +137,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
             if all(abs(pair.omega_squared - p.omega_squared) > 1e-9 * max(abs(p.omega_squared), 1e-12) for p in pairs):
                 pairs.append(pair)
     pairs.sort(key=lambda pair: pair.omega_squared)
+    if problem.pressure_field:
+        pairs = mixed.displacement_modes(pairs, disc)
     eigensolve_seconds = time.perf_counter() - start
     omega_exact = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
     classifier = ModeClassifier(disc, rigid_omega=1e-3 * omega_exact)
@@ -169,13 +178,13 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "mode_groups": [_with_exact(group, scene) for group in group_modes(modes)],
     }
     if prestressed:
-        unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K)
+        unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K) - pressure_negatives
         results["stable"] = unstable == 0
         results["unstable_modes"] = unstable
         log(f"stability of the loaded state: {'stable' if unstable == 0 else 'UNSTABLE'} "
             f"({unstable} negative eigenvalues of the tangent stiffness, by matrix inertia)")
     if not prestressed and found:
-        below = count_below(K, M, omega_b ** 2 * (1 - 1e-6))
+        below = count_below(K, M, omega_b ** 2 * (1 - 1e-6)) - pressure_negatives
         rigid = 6 if not bcs else 0
         results["modes_below_breathing"] = below - rigid
         log(f"matrix inertia: {below - rigid} elastic modes below the breathing mode"
