@@ -401,7 +401,7 @@ class StretchControl:
                 f"displacement-controlled BVP failed at y(1)={stretch} for Y_O={self.outer_ratio}, nu={self.nu}"
             )
         self._solved[stretch] = sol
-        return -sol.y[1, 0] / stretch**2
+        return float(-sol.y[1, 0] / stretch**2)
 
 
 def inflation_pressures(stretches, outer_ratio: float, nu: float) -> np.ndarray:

@@ -97,7 +97,7 @@ def run(scene: Scene, out: RunOutput, problem) -> dict:
         "limit_pressure_pa": limit[1] * mu if limit else None,
         "max_inner_spread": float(history.column("inner_spread").max()),
     }
-    curve_error = max(abs(r["pressure_ratio"] - r["pressure_ratio_1d"]) for r in trace) / p_max_1d
+    curve_error = float(max(abs(r["pressure_ratio"] - r["pressure_ratio_1d"]) for r in trace) / p_max_1d)
     reference = {"radial_1d": {"limit_pressure_ratio": p_max_1d, "limit_inner_stretch": stretch_1d}}
     error = {"radial_1d": {
         "pressure_curve": curve_error,  # max |p - p_1D| over the traced stretches, relative to p_max (1D)
