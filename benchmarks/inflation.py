@@ -41,8 +41,19 @@ DEFAULT_TIMEOUT = 240.0  # s per configuration
 
 # ------------------------------------------------------------ configurations
 
-def _config(name, *, sector="octant", degree=2, solver="mumps", quadrature=4, mesh_size=0.0, timeout=None):
-    """One configuration; quadrature is an int or "auto" (UFL's estimated degree)."""
+#: LD_LIBRARY_PATH that makes the dynamic loader pick Debian's reference BLAS/LAPACK for one process,
+#: whatever the alternatives system points libblas.so.3 at (checked in /proc/self/maps: column "BLAS").
+REFERENCE_BLAS_PATH = "/usr/lib/x86_64-linux-gnu/blas:/usr/lib/x86_64-linux-gnu/lapack"
+
+
+#: The MUMPS orderings compared (on the octant at h = 0.05 R_I, where the factorisation dominates a Newton iteration).
+ORDERINGS_MEASURED = ("amf", "amd", "qamd", "pord", "auto")
+
+
+def _config(name, *, sector="octant", degree=2, solver="mumps", quadrature=4, mesh_size=0.0, timeout=None,
+            ordering=None, blas="default", refactor_every=None):
+    """One configuration; quadrature is an int or "auto" (UFL's estimated degree); blas "default" or "reference";
+    ordering (solver.mumps_ordering) and refactor_every None keep the scene's."""
     return {
         "name": name,
         "sector": sector,
@@ -52,6 +63,9 @@ def _config(name, *, sector="octant", degree=2, solver="mumps", quadrature=4, me
         "quadrature": quadrature,
         "mesh_size_m": mesh_size,  # 0: the scene's automatic size
         "timeout_s": timeout,
+        "mumps_ordering": ordering,
+        "blas": blas,
+        "refactor_every": refactor_every,
     }
 
 
@@ -63,12 +77,22 @@ CONFIGS = [
     _config("p2-qauto-mumps", quadrature="auto"),
     _config("p2-q4-mumps-h1e-7", mesh_size=1e-7),
     _config("full-p2-q4-mumps-h1e-7", sector="full", mesh_size=1e-7),
+    _config("p2-q3-mumps", quadrature=3),
+    _config("p2-q2-mumps", quadrature=2),
+    _config("p2-q4-mumps-refactor1", refactor_every=1),
+    _config("p2-q4-mumps-h5e-8", mesh_size=5e-8),
+    _config("p2-q4-mumps-refblas", blas="reference", refactor_every=1),
+    *[_config(f"p2-q4-mumps-h5e-8-{o}", mesh_size=5e-8, ordering=o, refactor_every=1) for o in ORDERINGS_MEASURED],
+    _config("p2-q4-mumps-h5e-8-amf-refblas", mesh_size=5e-8, ordering="amf", blas="reference", refactor_every=1),
 ]
 
 NOT_RUN = [
     "full sector at the automatic mesh size (0.08 R_I), and full sector with superlu_dist, gmres-gamg, P1 "
-    "or automatic quadrature: not run, to keep the whole benchmark within ~10 minutes on 2 cores; the full "
-    "sector is measured once (P2, q4, MUMPS, h = 1e-7 m) against the octant at the same h",
+    "or automatic quadrature: not run, to keep the whole benchmark within ~15 minutes on 2 cores; the full "
+    "sector (P2, q4, MUMPS, h = 1e-7 m) is measured against the octant at the same h; the MUMPS orderings and "
+    "the BLAS are compared on the octant at h = 5e-8 m (0.05 R_I), where the factorisation dominates",
+    "MUMPS orderings SCOTCH (ICNTL(7) = 3) and METIS (5): not run; Debian's MUMPS is built without them "
+    "(libdmumps links neither), so the scene offers amd, amf, pord, qamd and auto",
     "P1 with superlu_dist / gmres-gamg / automatic quadrature: not run; P1's error (locking at nu = 0.48) "
     "does not depend on the linear solver",
     "automatic quadrature with superlu_dist / gmres-gamg: not run; quadrature changes assembly, not the solve",
@@ -87,6 +111,9 @@ def _scene_overrides(cfg: dict) -> list[str]:
         "output.fields=false",
         "output.plots=false",
     ]
+    for key in ("mumps_ordering", "refactor_every"):
+        if cfg.get(key) is not None:
+            overrides.append(f"solver.{key}={cfg[key]}")
     if cfg["quadrature"] != "auto":
         overrides.append(f"solver.quadrature_degree={cfg['quadrature']}")
     return overrides
@@ -120,7 +147,7 @@ def _setup_automatic_quadrature(scene, comm, log):
     timings = Timings()
     form = residual((material, FollowerPressure("inner", pressure)), ctx)
     solver = NewtonSolver(form, disc.u, disc.bcs, inflation.newton_settings(scene), timings)
-    problem = inflation.InflationProblem(scene, disc, material, pressure, solver, timings, mesh_seconds)
+    problem = inflation.InflationProblem(scene, disc, material, pressure, None, solver, timings, mesh_seconds)
     return problem, form
 
 
@@ -169,6 +196,20 @@ def _loaded_blas() -> list[str]:
     except OSError:
         pass
     return sorted(found)
+
+
+#: PETSc's leaf events of a direct solve: symbolic and numeric factorisation, triangular solves.
+LU_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
+MUMPS_ORDERING_NAMES = {0: "amd", 1: "user", 2: "amf", 3: "scotch", 4: "pord", 5: "metis", 6: "qamd"}
+
+
+def mumps_statistics(ksp) -> dict:
+    """The last MUMPS factorisation: ordering actually used (INFOG(7)), factor entries (INFOG(29)), flops (RINFOG(3))."""
+    factor = ksp.getPC().getFactorMatrix()
+    entries = factor.getMumpsInfog(29)  # negative: in millions
+    return {"ordering_used": MUMPS_ORDERING_NAMES.get(factor.getMumpsInfog(7), str(factor.getMumpsInfog(7))),
+            "factor_entries": float(entries if entries >= 0 else -entries * 1e6),
+            "elimination_flops": float(factor.getMumpsRinfog(3))}
 
 
 def _cpu_seconds() -> float:
@@ -314,6 +355,8 @@ def run_one(cfg: dict) -> dict:
         except Exception as error:  # LoadSteppingError, PETSc errors: recorded, not raised
             record.update(status="failed", reason=f"{type(error).__name__}: {error}")
         if record["status"] == "ok":
+            if cfg["linear_solver"] == "mumps":
+                record["mumps"] = mumps_statistics(problem.solver.snes.getKSP())
             final = measures.evaluate()
             record["inner_displacement"] = final.inner_radial_displacement
             record["relative_error"] = abs(final.inner_radial_displacement - reference.inner_displacement) / abs(
@@ -328,7 +371,7 @@ def run_one(cfg: dict) -> dict:
         record["cutbacks"] = sum(s.cutbacks for s in problem.steps)
     # Cross-check of the linear-solve time from PETSc's own events (complete SNES solves only).
     events = {name: PETSc.Log.Event(name).getPerfInfo()["time"]
-              for name in ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "PCSetUp", "KSPSolve")}
+              for name in ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "PCSetUp", "KSPSolve", *LU_EVENTS)}
     record["petsc_events_s"] = events
     record["snes_solve_minus_evaluations_s"] = events["SNESSolve"] - events["SNESFunctionEval"] - events["SNESJacobianEval"]
     if cfg["quadrature"] == "auto" and problem is not None:
@@ -342,28 +385,64 @@ def run_one(cfg: dict) -> dict:
 
 # ------------------------------------------------------------ parent: driver
 
-def run_config(cfg: dict, default_timeout: float) -> dict:
+def _rss_mib(pid: int) -> float:
+    """Resident memory of a running process (VmRSS), 0 if it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return next(float(line.split()[1]) / 1024.0 for line in status if line.startswith("VmRSS:"))
+    except (OSError, StopIteration):
+        return 0.0
+
+
+def _cpu_seconds_of(pid: int) -> float:
+    """User + system CPU time of a running process (all its threads), 0 if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            fields = stat.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def run_config(cfg: dict, default_timeout: float, script: Path = Path(__file__).resolve(),
+               memory_limit_mib: float | None = None, cpu_limit_s: float | None = None) -> dict:
+    """Run ``script --one CFG`` in a fresh process (its own cold FFCx cache, cfg["blas"] selecting the BLAS).
+
+    The child is killed past the timeout or, if given, past ``memory_limit_mib``
+    of resident memory or ``cpu_limit_s`` of CPU time; the record then says
+    which, with the progress the child wrote so far.
+    """
     cache_dir = tempfile.mkdtemp(prefix=f"ffcx-cold-{cfg['name']}-")
     progress_file = os.path.join(cache_dir, "progress.json")
     cfg = {**cfg, "cache_dir": cache_dir, "progress_file": progress_file}
     timeout = min(cfg["timeout_s"] or default_timeout, default_timeout)
     load_before = os.getloadavg()[0]
     env = {**os.environ, "XDG_CACHE_HOME": cache_dir}
+    if cfg.get("blas") == "reference":
+        env["LD_LIBRARY_PATH"] = REFERENCE_BLAS_PATH
+    killed = None
     start = time.perf_counter()
-    try:
-        proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(cfg)],
-                              cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    with open(os.path.join(cache_dir, "stdout"), "w+") as out, open(os.path.join(cache_dir, "stderr"), "w+") as err:
+        proc = subprocess.Popen([sys.executable, str(script), "--one", json.dumps(cfg)], cwd=ROOT, env=env,
+                                stdout=out, stderr=err, text=True)
+        while proc.poll() is None:
+            time.sleep(0.25)
+            if time.perf_counter() - start > timeout:
+                killed = f"timed out after {timeout:.0f} s (killed)"
+            elif memory_limit_mib and _rss_mib(proc.pid) > memory_limit_mib:
+                killed = f"resident memory above {memory_limit_mib:.0f} MiB (killed)"
+            elif cpu_limit_s and _cpu_seconds_of(proc.pid) > cpu_limit_s:
+                killed = f"CPU time above {cpu_limit_s:.0f} s (killed)"
+            if killed:
+                proc.kill()
+                proc.wait()
         wall = time.perf_counter() - start
-        lines = [line for line in proc.stdout.splitlines() if line.startswith(RESULT_TAG)]
-        if lines:
-            record = json.loads(lines[-1][len(RESULT_TAG):])
-        else:
-            tail = [line for line in proc.stderr.strip().splitlines() if not line.startswith("INFO:")][-3:]
-            record = {**cfg, "status": "failed",
-                      "reason": f"subprocess exited with code {proc.returncode}: {' | '.join(tail) or 'no output'}"}
-    except subprocess.TimeoutExpired:
-        wall = time.perf_counter() - start
-        record = {**cfg, "status": "failed", "reason": f"timed out after {timeout:.0f} s (killed)"}
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
+    lines = [line for line in stdout.splitlines() if line.startswith(RESULT_TAG)]
+    if killed:
+        record = {**cfg, "status": "failed", "reason": killed}
         try:
             with open(progress_file) as handle:
                 progress = json.load(handle)
@@ -376,8 +455,13 @@ def run_config(cfg: dict, default_timeout: float) -> dict:
                 f"{progress['load_factor_reached'] * progress['pressure_ratio']:.3g}), {progress['newton_iterations']} Newton iterations, "
                 f"{progress['ksp_iterations']} KSP iterations (last: {progress['last_ksp_iterations']}, "
                 f"{progress['last_ksp_reason']}); columns show this partial run")
-    finally:
-        shutil.rmtree(cache_dir, ignore_errors=True)
+    elif lines:
+        record = json.loads(lines[-1][len(RESULT_TAG):])
+    else:
+        tail = [line for line in stderr.strip().splitlines() if not line.startswith("INFO:")][-3:]
+        record = {**cfg, "status": "failed",
+                  "reason": f"subprocess exited with code {proc.returncode}: {' | '.join(tail) or 'no output'}"}
+    shutil.rmtree(cache_dir, ignore_errors=True)
     record["wall_s"] = wall
     record["load_average_1min"] = [load_before, os.getloadavg()[0]]
     record.pop("cache_dir", None)
@@ -450,9 +534,24 @@ def _solve_per_iteration(rec: dict) -> float | None:
     return 1e3 * rec["linear_solve_s"] / rec["newton_iterations"]
 
 
-COLUMNS = ["configuration", "sector", "element", "linear solver", "quad", "h/R_I", "DOFs", "mesh s", "JIT s",
-           "R asm ms/it", "J asm ms/it", "solve ms/it", "Newton its", "lin its", "peak MiB", "rel. error", "wall s",
+COLUMNS = ["configuration", "sector", "element", "linear solver", "BLAS", "quad", "h/R_I", "DOFs", "mesh s", "JIT s",
+           "R asm ms/it", "J asm ms/it", "solve ms/it", "LU entries M", "Newton its", "lin its", "peak MiB", "rel. error", "wall s",
            "cpu s", "load", "status"]
+
+
+def blas_label(loaded: list[str] | None) -> str:
+    """Which BLAS a child process had mapped: OpenBLAS, reference (Debian's libblas3) or unknown."""
+    names = " ".join(loaded or [])
+    if "openblas" in names:
+        return "OpenBLAS"
+    return "reference" if "/blas/libblas" in names else "unknown"
+
+
+def linear_solver_label(r: dict) -> str:
+    """The linear solver, with the MUMPS ordering MUMPS reports it used (or the one asked for)."""
+    if r["linear_solver"] != "mumps":
+        return r["linear_solver"]
+    return f"mumps/{(r.get('mumps') or {}).get('ordering_used', r.get('mumps_ordering', 'amf'))}"
 
 
 def table_rows(records: list[dict]) -> list[list[str]]:
@@ -470,12 +569,14 @@ def table_rows(records: list[dict]) -> list[list[str]]:
             its_text += f" ({its - conv} in failed)"
         status = "ok" if r["status"] == "ok" else "FAILED: " + r["reason"]
         rows.append([
-            r["name"], r["sector"], f"P{r['element_degree']} / order-{r['geometric_order']}", r["linear_solver"], quad,
+            r["name"], r["sector"], f"P{r['element_degree']} / order-{r['geometric_order']}", linear_solver_label(r),
+            blas_label(r.get("loaded_blas")), quad,
             _fmt(r.get("mesh_size_R_I"), ".3g"), _fmt(r.get("dofs"), "d"), _fmt(r.get("mesh_s"), ".2f"),
             _fmt(t.get("compile"), ".2f"),
             _fmt(_per_iteration(r, t.get("assemble_residual")), ".1f"),
             _fmt(_per_iteration(r, t.get("assemble_jacobian")), ".1f"),
             _fmt(_solve_per_iteration(r), ".1f"),
+            _fmt((r.get("mumps") or {}).get("factor_entries", None) and r["mumps"]["factor_entries"] / 1e6, ".2f"),
             its_text, _fmt(r.get("ksp_iterations"), "d"),
             _fmt(r.get("peak_rss_mib"), ".0f"), _fmt(r.get("relative_error"), ".2e"), _fmt(r.get("wall_s"), ".1f"),
             _fmt(r.get("cpu_s"), ".1f"), "{:.1f}-{:.1f}".format(*r["load_average_1min"]), status,
@@ -483,15 +584,15 @@ def table_rows(records: list[dict]) -> list[list[str]]:
     return rows
 
 
-def text_table(rows: list[list[str]]) -> str:
-    widths = [max(len(COLUMNS[i]), *(len(row[i]) for row in rows)) for i in range(len(COLUMNS) - 1)]
+def text_table(rows: list[list[str]], columns: list[str] = COLUMNS) -> str:
+    widths = [max(len(columns[i]), *(len(row[i]) for row in rows)) for i in range(len(columns) - 1)]
     def line(cells):
         return "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  " + cells[-1]
-    return "\n".join([line(COLUMNS), line(["-" * w for w in widths] + ["------"]), *map(line, rows)])
+    return "\n".join([line(columns), line(["-" * w for w in widths] + ["------"]), *map(line, rows)])
 
 
-def markdown_table(rows: list[list[str]]) -> str:
-    out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+def markdown_table(rows: list[list[str]], columns: list[str] = COLUMNS) -> str:
+    out = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     out += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
     return "\n".join(out)
 
@@ -515,6 +616,10 @@ NOTES = [
     "peak MiB: ru_maxrss of the subprocess (includes the ~interpreter + DOLFINx baseline).",
     "rel. error: |u_r - u_r,1D| / |u_r,1D| of the mean inner radial displacement against "
     "workbench.references.radial.nonlinear_inflation (the 1D nonlinear solution).",
+    "BLAS: the BLAS the child process had mapped (/proc/self/maps); reference = Debian's libblas3/liblapack3, "
+    f"selected for that process alone by LD_LIBRARY_PATH={REFERENCE_BLAS_PATH}, the system's alternatives unchanged. "
+    "linear solver mumps/X: X is the ordering MUMPS reports it used (INFOG(7)). LU entries M: entries in the MUMPS "
+    "factors of the last factorisation (INFOG(29)), millions.",
     "quad auto (J: c/f): UFL's estimated degree for the Jacobian's cell / facet integrals (FFCx's own analysis); "
     "the measures and det F check stay at q4.",
 ]
@@ -599,8 +704,64 @@ def defaults_paragraph(records: list[dict]) -> str:
             f"{base['dofs']} DOFs, h = {octant['mesh_size_R_I']:.3g} R_I gave {octant['relative_error']:.2e} with "
             f"{octant['dofs']} DOFs."
         )
+    parts += knob_sentences(records)
     return " ".join(parts) if parts else ("The configurations needed for a comparison did not all run and converge, "
                                           "so no default is justified from this run.")
+
+
+def _factorisation_s(r: dict) -> float:
+    """Wall seconds of one numeric LU factorisation (PETSc's MatLUFactorNum over the Jacobian count)."""
+    return r["petsc_events_s"]["MatLUFactorNum"] / r["timings"]["jacobian_evaluations"]
+
+
+def knob_sentences(records: list[dict]) -> list[str]:
+    """Before/after of the BLAS, the MUMPS ordering and the quadrature degree, from the measured records only."""
+    parts = []
+    for before, after in (("p2-q4-mumps-refactor1", "p2-q4-mumps"), ("p2-q4-mumps-h5e-8-pord", "p2-q4-mumps-h5e-8")):
+        old, new = _get(records, before), _get(records, after)
+        if _ok(old) and _ok(new):
+            parts.append(
+                f"Factorisation reuse ({new['dofs']} DOFs, solver.refactor_every = {old['refactor_every']} -> the scene's "
+                f"{new.get('refactor_every') or 'value'}): {old['timings']['jacobian_evaluations']} -> "
+                f"{new['timings']['jacobian_evaluations']} Jacobians and LU factorisations, "
+                f"{old['newton_iterations']} -> {new['newton_iterations']} Newton iterations, the whole run "
+                f"{old['wall_s']:.1f} -> {new['wall_s']:.1f} s ({old['wall_s'] / new['wall_s']:.2f}x), CPU "
+                f"{old['cpu_s']:.1f} -> {new['cpu_s']:.1f} s ({old['cpu_s'] / new['cpu_s']:.2f}x), error "
+                f"{old['relative_error']:.3e} -> {new['relative_error']:.3e}.")
+    for before, after in (("p2-q4-mumps-refblas", "p2-q4-mumps-refactor1"),
+                          ("p2-q4-mumps-h5e-8-amf-refblas", "p2-q4-mumps-h5e-8-amf")):
+        ref, opt = _get(records, before), _get(records, after)
+        if _ok(ref) and _ok(opt):
+            parts.append(
+                f"BLAS ({opt['dofs']} DOFs, same matrix and ordering): the linear solve per Newton iteration took "
+                f"{_solve_per_iteration(ref):.0f} ms with {blas_label(ref.get('loaded_blas'))} BLAS and "
+                f"{_solve_per_iteration(opt):.0f} ms with {blas_label(opt.get('loaded_blas'))} "
+                f"({_solve_per_iteration(ref) / _solve_per_iteration(opt):.2f}x), the whole run {ref['wall_s']:.1f} s "
+                f"against {opt['wall_s']:.1f} s ({ref['wall_s'] / opt['wall_s']:.2f}x); one numeric factorisation "
+                f"{_factorisation_s(ref):.2f} s against {_factorisation_s(opt):.2f} s "
+                f"({_factorisation_s(ref) / _factorisation_s(opt):.2f}x); CPU {ref['cpu_s']:.1f} s against {opt['cpu_s']:.1f} s.")
+    orderings = [r for r in (_get(records, f"p2-q4-mumps-h5e-8-{o}") for o in ORDERINGS_MEASURED) if _ok(r) and r.get("mumps")]
+    if len(orderings) > 1:
+        amf = next((r for r in orderings if r["mumps_ordering"] == "amf"), None)
+        best = min(orderings, key=_solve_per_iteration)
+        text = ", ".join(f"{r['mumps_ordering']} (used: {r['mumps']['ordering_used']}) {_solve_per_iteration(r):.0f} ms, "
+                         f"{r['mumps']['factor_entries'] / 1e6:.1f} M LU entries, {r['mumps']['elimination_flops'] / 1e9:.2f} GFlop"
+                         for r in orderings)
+        s = f"MUMPS ordering (octant, h = 0.05 R_I, {orderings[0]['dofs']} DOFs), linear solve per Newton iteration: {text}."
+        if amf is not None:
+            gain = _solve_per_iteration(amf) / _solve_per_iteration(best)
+            fewest = min(orderings, key=lambda r: r["mumps"]["elimination_flops"])
+            s += (f" The fastest measured, {best['mumps_ordering']}, is {gain:.2f}x faster than amf; the fewest flops "
+                  f"(MUMPS's own count, independent of the machine's load): {fewest['mumps_ordering']}, "
+                  f"{amf['mumps']['elimination_flops'] / fewest['mumps']['elimination_flops']:.2f}x fewer than amf.")
+        parts.append(s)
+    quads = [r for r in (_get(records, n) for n in ("p2-q2-mumps", "p2-q3-mumps", "p2-q4-mumps", "p2-qauto-mumps")) if _ok(r)]
+    if len(quads) > 1:
+        text = ", ".join(f"{'auto' if r['quadrature'] == 'auto' else 'q' + str(r['quadrature'])}: Jacobian "
+                         f"{_per_iteration(r, r['timings']['assemble_jacobian']):.0f} ms/it, error {r['relative_error']:.2e}, "
+                         f"run {r['wall_s']:.1f} s" for r in quads)
+        parts.append(f"Quadrature degree (octant, default mesh): {text}.")
+    return parts
 
 
 def main_parent(args) -> int:

@@ -194,6 +194,14 @@ def evaluate_at_points(function, points: np.ndarray) -> np.ndarray:
     return values / found[:, None]
 
 
+def tutorial_newton(residual_form: ufl.Form, u, bcs: list):
+    """DOLFINx 0.5's own NonlinearProblem and NewtonSolver, as its tutorial builds them (benchmarks/baseline.py)."""
+    import dolfinx.nls.petsc
+
+    problem = dolfinx.fem.petsc.NonlinearProblem(residual_form, u, bcs)
+    return problem, dolfinx.nls.petsc.NewtonSolver(u.function_space.mesh.comm, problem)
+
+
 def create_vector_block(forms: list) -> PETSc.Vec:
     """A ghosted block vector for a list of compiled linear forms (one block per field, owned dofs first)."""
     return dolfinx.fem.petsc.create_vector_block(forms)

@@ -37,7 +37,7 @@ class LinearSolver:
 
     name: str = "mumps"
     rtol: float = 1e-10  # for the iterative choice only
-    ordering: str = "amf"  # MUMPS only: a key of MUMPS_ORDERINGS
+    ordering: str = "pord"  # MUMPS only: a key of MUMPS_ORDERINGS (scene key solver.mumps_ordering)
 
     @property
     def needs_near_nullspace(self) -> bool:
@@ -78,6 +78,7 @@ class NewtonSettings:
     line_search: str = "basic"  # full steps; the continuation cuts the load back on failure
     linear_solver: LinearSolver = field(default_factory=LinearSolver)
     quadrature_degree: int = 4
+    refactor_every: int = 1  # reuse one Jacobian and its LU for this many Newton iterations, across solves (1: never)
 
 
 @dataclass(frozen=True)
@@ -208,6 +209,9 @@ def newton_snes(comm, settings: NewtonSettings, prefix: str) -> PETSc.SNES:
     snes.setType("newtonls")
     snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
     snes.setMaxLinearSolveFailures(1)
+    if settings.refactor_every > 1:  # PETSc's persistent lagged Jacobian (modified Newton, same tolerances)
+        PETSc.Options().setValue(f"{prefix}snes_lag_jacobian", settings.refactor_every)
+        PETSc.Options().setValue(f"{prefix}snes_lag_jacobian_persists", True)
     return snes
 
 

@@ -43,6 +43,7 @@ def newton_settings(scene: Scene) -> NewtonSettings:
         max_iterations=s.max_iterations,
         line_search=s.line_search,
         linear_solver=LinearSolver(s.linear_solver, ordering=s.mumps_ordering),
+        refactor_every=s.refactor_every,
         quadrature_degree=s.quadrature_degree,
     )
 
