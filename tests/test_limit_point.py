@@ -131,3 +131,18 @@ def test_target_stretch_belongs_to_volume_control():
     assert result.returncode == 2 and "study.target_stretch" in result.stderr
     result = command(["check", str(HEADLINE), "--set", "study.control=volume"])
     assert result.returncode == 2 and "study.target_stretch" in result.stderr
+
+
+@pytest.mark.hard
+def test_volume_control_finds_the_limit_point_of_a_thick_shell(tmp_path):
+    """R_O/R_I = 1.1, nu = 0.3 (limit p_max/mu = 0.1011 at stretch 1.544, 1D): the same scene with another shell.
+
+    Measured at 24 steps: p_max within 1.4e-5 of 1D, its stretch 6.8e-7; 12 steps here, 1e-4 asserted."""
+    summary = run_in_process(tmp_path, ["geometry.outer_radius=1.1e-6", "material.poisson_ratio=0.3",
+                                        "study.target_stretch=2.2", "study.load_steps=12"], LIMIT_POINT)
+    assert summary["converged"] is True
+    p_max, stretch = radial.limit_pressure(1.1, 0.3)
+    assert summary["results"]["limit_pressure_ratio"] == pytest.approx(p_max, rel=1e-4)
+    assert summary["results"]["limit_inner_stretch"] == pytest.approx(stretch, rel=1e-4)
+    assert summary["error"]["radial_1d"]["pressure_curve"] < 1e-4
+    assert_finite_outputs(tmp_path / "out")
