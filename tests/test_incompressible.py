@@ -137,3 +137,27 @@ def test_mixed_inflation_serial_and_two_ranks_agree(tmp_path):
         assert summary["converged"] and summary["formulation"] == "mixed", ranks
     one, two = (summaries[n]["results"]["inner_radial_displacement"] for n in (1, 2))
     assert two == pytest.approx(one, rel=1e-9)
+
+
+@pytest.mark.hard
+def test_mixed_inertia_count_is_the_eigenvalue_count():
+    """The modes study counts the elastic modes below the breathing mode by the inertia of K - sigma M less the
+    pressure dofs (each adds a negative eigenvalue: the pressure block is negative definite). Check that number
+    against SLEPc's own eigenvalues below sigma on a coarse mesh at nu = 0.4999 (all of them found: the
+    eigenpairs nearest sigma/2 reach past sigma)."""
+    from mpi4py import MPI
+
+    from workbench import mixed
+    from workbench.eigen import count_below, solve_eigenproblem
+    from workbench.scene import load_scene
+    from workbench.studies import inflation
+
+    scene = load_scene(HARD / "incompressible_modes.toml", ["geometry.mesh_size=2.5e-7"])
+    problem = inflation.setup(scene, MPI.COMM_WORLD, lambda message: None)
+    K, M = mixed.modal_matrices(problem.disc, problem.pressure_field, (problem.material,), problem.material,
+                                problem.disc.bcs)
+    sigma = breathing.breathing_frequency(RATIO, scene.material.poisson_ratio) ** 2
+    below = count_below(K, M, sigma) - problem.pressure_field.dofs
+    pairs = solve_eigenproblem(K, M, sigma / 2, below + 6, symmetric=True)
+    assert max(pair.omega_squared for pair in pairs) > sigma
+    assert below == sum(1 for pair in pairs if pair.omega_squared < sigma) > 0
