@@ -66,7 +66,8 @@ def test_defaults_filled(tmp_path):
     assert scene.solver.linear_solver == "mumps" and scene.solver.rtol == 1e-9
     assert scene.output.fields is True and scene.output_dir == Path("results/my-case")
     resolved = scene.to_dict()
-    expected = {f.key for f in FIELDS if f.section not in EFFECTS and f.applies({"material.model": "neo-hookean"})}
+    values = {f"{s}.{k}": v for s, table in resolved.items() for k, v in table.items()}  # what `when` conditions read
+    expected = {f.key for f in FIELDS if f.section not in EFFECTS and f.applies(values)}
     assert expected == {f"{s}.{k}" for s, table in resolved.items() for k in table}
 
 
