@@ -41,6 +41,15 @@ def test_references_approach_the_incompressible_closed_forms_as_one_over_beta():
         assert abs(values[0]) > 0.01, (key, values)  # a real 1/beta term, not a zero difference
 
 
+def test_shooting_reference_survives_beta_2500():
+    """The thesis-ODE shooting (an independent route to the 1D solution) used to overflow at nu = 0.4999 in its
+    inner-slope bracket (a float power of -5000); it now agrees with the solve_bvp route there."""
+    shooting = radial.nonlinear_inflation(0.01, RATIO, 0.4999, method="shooting")
+    bvp = radial.nonlinear_inflation(0.01, RATIO, 0.4999)
+    assert shooting.inner_displacement == pytest.approx(bvp.inner_displacement, rel=1e-8)
+    assert shooting.outer_displacement == pytest.approx(bvp.outer_displacement, rel=1e-8)
+
+
 def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
     """The closed-form pressure is the integral of the radial equilibrium: check it against a quadrature of
     2 (lam^2 - lam^-4)/r dr over the deformed shell at one stretch (a sign or power slip would show)."""

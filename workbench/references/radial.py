@@ -32,6 +32,7 @@ pressure-stretch curve through it (displacement control).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -281,11 +282,18 @@ def _inner_slope(y1: float, p_hat: float, beta: float) -> float:
     """y'(1) from the thesis's inner condition (2.99) for a given y(1).
 
     (2.99) divided by y'(1) is (y1^2 s)^(-2 beta)/s - p_hat y1^2 - s = 0,
-    strictly decreasing in s > 0; the bracket is widened until it changes sign.
+    strictly decreasing in s > 0. It is solved in logarithms,
+    -2 beta ln(y1^2 s) - ln s - ln(p_hat y1^2 + s) = 0 (the same sign where
+    p_hat y1^2 + s > 0, and the left side positive elsewhere), because the
+    power overflows at beta ~ 2500 (nu = 0.4999) as soon as the bracket is
+    widened; the bracket is widened until it changes sign.
     """
 
     def g(s: float) -> float:
-        return (y1**2 * s) ** (-2.0 * beta) / s - p_hat * y1**2 - s
+        rest = p_hat * y1**2 + s
+        if rest <= 0.0:
+            return math.inf
+        return -2.0 * beta * math.log(y1**2 * s) - math.log(s) - math.log(rest)
 
     lo, hi = 0.5, 2.0
     while g(lo) <= 0.0:
