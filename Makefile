@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run test test-hard bench readme clean
+.PHONY: setup debs run test test-hard bench readme accuracy-readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -50,6 +50,11 @@ test-hard: setup
 bench: setup
 	$(PY) benchmarks/inflation.py
 	$(PY) benchmarks/collapse.py
+
+# Run the three accuracy ladders (about 15 minutes on an idle 2-core machine) and rewrite the README's
+# "What accuracy costs" region between its markers; the plots and ladders go to docs/accuracy/.
+accuracy-readme: setup
+	$(VENV)/bin/workbench study accuracy runs/inflation.toml runs/collapse.toml runs/modes.toml --readme README.md
 
 # Regenerate the README's "Scene reference" (its last section) from the schema.
 readme: setup

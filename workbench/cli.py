@@ -19,6 +19,8 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("scene", type=Path, help="scene file (TOML)")
         sub.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                          help="override a dotted scene key, e.g. --set material.poisson_ratio=0.45")
+        sub.add_argument("--accuracy", metavar="PRESET",
+                         help="accuracy preset draft|standard|fine (the same as --set solver.accuracy=PRESET)")
         if name == "run":
             sub.add_argument("--out", type=Path, help="output directory (default: output.directory or results/<name>)")
             sub.add_argument("--quiet", action="store_true", help="no progress on stdout (run.log still gets it)")
@@ -27,6 +29,18 @@ def _parser() -> argparse.ArgumentParser:
     sweep = commands.add_parser("sweep", help="run a parameter sweep (cases spread over the MPI ranks)")
     sweep.add_argument("sweep", type=Path, help="sweep file (TOML): base scene(s) and values of dotted keys")
     sweep.add_argument("--out", type=Path, help="output directory (default: results/<sweep file stem>)")
+    study = commands.add_parser("study", help="studies of the workbench itself").add_subparsers(dest="kind", required=True)
+    accuracy = study.add_parser("accuracy", help="error against cost on a ladder of resolutions (README: What accuracy costs)")
+    accuracy.add_argument("scenes", type=Path, nargs="+", metavar="SCENE", help="scene file(s): inflation, collapse, modes")
+    accuracy.add_argument("--out", type=Path, help="output directory (default: results/accuracy/<scene name>)")
+    accuracy.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                          help="override a scene key on every level")
+    accuracy.add_argument("--family", dest="families", action="append", default=[], metavar="NAME",
+                          help="run only this family of the ladder (repeatable)")
+    accuracy.add_argument("--ranks", type=int, default=1, help="MPI ranks of each level (mpirun -n RANKS)")
+    accuracy.add_argument("--readme", type=Path, metavar="README",
+                          help="rewrite the region between <!-- accuracy:begin --> and <!-- accuracy:end --> of this file "
+                               "with the tables and plots (copied to docs/accuracy/)")
     return parser
 
 
@@ -43,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.command == "sweep":
         return _sweep(args, comm, say)
+    if args.command == "study":
+        from workbench.accuracy import study_accuracy_command
+
+        return study_accuracy_command(args, comm, say)
+    if args.accuracy is not None:
+        args.overrides.append(f"solver.accuracy={args.accuracy!r}")
     try:
         scene = load_scene(args.scene, args.overrides)
         study = study_module(scene.study.type)

@@ -10,6 +10,7 @@ from mpi4py import MPI
 
 from workbench.failures import Interrupted, StudyFailure
 from workbench.outputs import RunOutput, provenance
+from workbench.presets import run_accuracy
 from workbench.reference_check import reference_check, warning
 from workbench.scene import Scene
 
@@ -54,6 +55,13 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
         out.log(f"error: {error}")
         status = 3 if isinstance(error, Interrupted) else 1
     summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    if status == 0:
+        summary["accuracy"] = run_accuracy(scene, summary)
+        accuracy = summary["accuracy"]
+        estimate = "no error estimate" if accuracy["error_estimate"] is None else \
+            f"error estimate {accuracy['error_estimate']:.1e}"
+        out.log(f"accuracy: preset {accuracy['preset'] or 'none'}, {estimate} ({accuracy['estimate_source']}); "
+                f"cost {accuracy['wall_time_s']:.1f} s, {accuracy['dofs']} dofs")
     out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")
     out.log.close()

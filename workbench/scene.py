@@ -314,6 +314,8 @@ FIELDS: tuple[Field, ...] = (
     _field("solver.rtol", float, "1", 1e-9, gt(0), lt(1), doc="relative tolerance on the residual norm"),
     _field("solver.atol", float, "1", 1e-11, gt(0), doc="absolute tolerance on the nondimensional residual norm"),
     _field("solver.max_iterations", int, "1", 25, ge(1), doc="Newton iterations allowed per load step"),
+    _field("solver.accuracy", ("", "draft", "standard", "fine"), "", "",
+           doc="accuracy preset (inflation, collapse, modes): sets the mesh size, element degree, geometric order (and for collapse steps per period, rho_inf) from measured ladders (`workbench.presets`, README \"What accuracy costs\"); a command-line override wins over the file (`--accuracy` over the file's resolution keys, `--set key` over the file's preset), and a resolution key that differs from the preset in the same place is an error; `\"\"`: none"),
     _field("solver.refactor_every", int, "1", 1, ge(1), le(1000),
            doc="static solves: reuse one Jacobian and its LU factorisation for this many Newton iterations, across load steps (modified Newton, same tolerances); 1: a new one every iteration"),
     _field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
@@ -594,6 +596,44 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
     return values
 
 
+def _apply_preset(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[str, Any]:
+    """raw with the resolution keys of its ``solver.accuracy`` preset filled in.
+
+    An override (``--set``, ``--accuracy``) wins over the file: a preset given on the command line replaces the
+    file's resolution keys, a key given on the command line replaces the file's preset's. A key that differs
+    from the preset in the same place (both in the file, or both overrides) is an error naming both."""
+    name = raw.get("solver", {}).get("accuracy", "")
+    if not name or not isinstance(name, str) or name not in _BY_KEY["solver.accuracy"].kind:
+        return raw  # none, or invalid: _resolve names the field
+    from workbench.presets import preset_settings
+
+    study = raw.get("study", {}).get("type")
+    origin = f" (from override {origins['solver.accuracy']!r})" if "solver.accuracy" in origins else ""
+    try:
+        settings = preset_settings(study, name)
+    except ValueError as error:
+        raise _error(source, "solver.accuracy", f"{error}{origin}") from None
+    radius = raw.get("geometry", {}).get("inner_radius")
+    raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    for key, value in settings.items():
+        if key == "geometry.mesh_size":
+            if not isinstance(radius, (int, float)):
+                continue  # _resolve reports the missing or bad radius
+            value = value * radius
+        field = _BY_KEY[key]
+        table = raw.setdefault(field.section, {})
+        if field.name in table and (key in origins) == bool(origin):
+            given = table[field.name]
+            same = isinstance(given, (int, float)) and isinstance(value, (int, float)) and math.isclose(given, value, rel_tol=1e-9)
+            if not (same or given == value):
+                given_origin = f" (from override {origins[key]!r})" if key in origins else ""
+                raise _error(source, key, f"{given!r}{given_origin} conflicts with solver.accuracy = {name!r}{origin}, "
+                             f"which sets {key} = {value!r}; remove one of the two")
+        if field.name not in table or key not in origins:
+            table[field.name] = value
+    return raw
+
+
 def _override_value(text: str, field: Field) -> Any:
     """The value of a key=value override: TOML if it parses, else the bare text."""
     try:
@@ -635,6 +675,7 @@ def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
         raise SceneError(f"{source}: expected a table of sections, got {_describe(raw)}")
     raw, origins = _apply_overrides(raw, overrides, source)
     _check_structure(raw, source)
+    raw = _apply_preset(raw, source, origins)
     values = _resolve(raw, source, origins)
     sections = {
         section: cls(**{f.name: values[f.key] for f in FIELDS if f.section == section})

@@ -1,0 +1,207 @@
+"""Accuracy ladders (`workbench study accuracy`), presets (`solver.accuracy`) and the per-run error estimate."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, command, run_in_process
+from workbench import accuracy, presets
+from workbench.scene import SceneError, load_scene, scene_from_dict
+
+RUNS = REPO / "runs"
+DOCS = REPO / "docs" / "accuracy"
+
+
+# ---------------------------------------------------------------- bad input
+
+def test_unknown_preset_is_refused_naming_the_key(tmp_path):
+    """A misspelt preset is an exit-2 one-liner naming solver.accuracy, and nothing is written."""
+    out = tmp_path / "out"
+    result = command(["run", str(RUNS / "inflation.toml"), "--accuracy", "standrad", "--out", str(out)])
+    assert result.returncode == 2
+    assert "solver.accuracy" in result.stderr and "'standard'" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def _raw(path: Path) -> dict:
+    return tomllib.loads(path.read_text())
+
+
+def test_conflicting_keys_in_the_same_place_are_refused():
+    """A preset and a resolution key that disagree, both in the file or both overrides, name both (SceneError)."""
+    raw = _raw(RUNS / "inflation.toml")
+    raw["solver"] = {"accuracy": "standard", "element_degree": 1}
+    with pytest.raises(SceneError, match=r"solver\.element_degree.*conflicts with solver\.accuracy = 'standard'"):
+        scene_from_dict(raw, "scene.toml")
+    with pytest.raises(SceneError, match=r"geometry\.mesh_size.*override.*conflicts with solver\.accuracy"):
+        load_scene(RUNS / "inflation.toml", ["solver.accuracy='fine'", "geometry.mesh_size=3.3e-7"])
+
+
+def test_an_override_wins_over_the_file():
+    """--accuracy replaces the file's resolution keys (runs/collapse.toml writes steps_per_period = 100);
+    a --set resolution key replaces the file's preset's; a preset equal to the file's keys is no conflict."""
+    standard = presets.preset_settings("collapse", "standard")
+    scene = load_scene(RUNS / "collapse.toml", ["solver.accuracy='standard'"])
+    assert scene.study.steps_per_period == standard["study.steps_per_period"]
+    assert math.isclose(scene.geometry.mesh_size, standard["geometry.mesh_size"] * 1e-6)
+    raw = _raw(RUNS / "collapse.toml")
+    raw["solver"] = {"accuracy": "standard"}
+    raw["study"].pop("steps_per_period")
+    raw["study"].pop("rho_inf")
+    scene = scene_from_dict(raw, "scene.toml", ["study.steps_per_period=300"])
+    assert scene.study.steps_per_period == 300
+    resolved = load_scene(RUNS / "collapse.toml", ["solver.accuracy='standard'"])
+    assert scene_from_dict(tomllib.loads(resolved.to_toml()), "resolved.toml") == resolved
+
+
+def test_a_study_without_presets_and_bad_ladders_are_refused(tmp_path):
+    """A preset for a study with no measured ladder, and `study accuracy` on such a study or with an unknown
+    family, exit 2 with one line before any mesh work."""
+    result = command(["check", str(RUNS / "buckling.toml"), "--accuracy", "draft"])
+    assert result.returncode == 2 and "solver.accuracy" in result.stderr and "no measured presets" in result.stderr
+    out = tmp_path / "ladder"
+    for args in (["study", "accuracy", str(RUNS / "buckling.toml"), "--out", str(out)],
+                 ["study", "accuracy", str(RUNS / "inflation.toml"), "--family", "P3", "--out", str(out)],
+                 ["study", "accuracy", str(RUNS / "inflation.toml"), "--set", "material.poisson_ratio=0.6",
+                  "--out", str(out)]):
+        result = command(args)
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert not out.exists()
+
+
+# ---------------------------------------------------------------- extrapolation
+
+def test_richardson_recovers_a_known_limit_and_order():
+    """q(h) = 1 + 0.3 h^2.5 - the extrapolation gives back 1 and 2.5 (unequal refinement ratios)."""
+    sizes = [0.3, 0.17, 0.1]
+    value, order = accuracy.richardson(sizes, [1 + 0.3 * h ** 2.5 for h in sizes])
+    assert abs(value - 1) < 1e-10 and abs(order - 2.5) < 1e-8
+    with pytest.raises(ValueError, match="monotonically"):
+        accuracy.richardson(sizes, [1.0, 1.1, 1.05])
+
+
+def test_judge_without_a_reference_extrapolates_and_says_so():
+    """With no reference in the summaries the errors are against Richardson of the main (last) family, and
+    the observed orders and the Pareto front follow from them."""
+    family = accuracy.Family("synthetic", "h", ({}, {}, {}))
+    records = [{"converged": True, "mesh_size": h, "time_step": None, "wall_time_s": 1 / h ** 2,
+                "summary": {"results": {"q": 2 + h ** 2}, "reference": {}}} for h in (0.4, 0.2, 0.1)]
+    ladder = accuracy.Ladder("q", "q", ("exact", "q"), "none", (family,))
+    reference = accuracy.judge(ladder, [(family, records)])
+    assert reference["kind"] == "richardson" and abs(reference["value"] - 2) < 1e-12
+    assert [round(r["order"], 9) if r["order"] else None for r in records] == [None, 2.0, 2.0]
+    assert all(r["pareto"] for r in records)
+    assert math.isclose(records[0]["error"], 0.16 / 2)
+
+
+# ---------------------------------------------------------------- the presets' table
+
+@pytest.mark.parametrize("study", sorted(presets.PRESETS))
+def test_presets_are_the_measured_ladder_levels(study):
+    """Each preset's settings, error, cost are those of a level of docs/accuracy/<study>.json (written by the
+    ladder), chosen by its rule; the standard preset's error is inside half the target, so the acceptance holds."""
+    measured = json.loads((DOCS / f"{study}.json").read_text())
+    chosen = measured["presets"]
+    for name, entry in presets.PRESETS[study].items():
+        assert entry["settings"] == chosen[name]["settings"], name
+        assert math.isclose(entry["error"], chosen[name]["error"], rel_tol=1e-9), name
+        assert math.isclose(entry["wall_time_s"], chosen[name]["wall_time_s"], rel_tol=1e-9), name
+        assert entry["dofs"] == chosen[name]["dofs"], name
+    assert presets.PRESETS[study]["standard"]["error"] <= 0.5 * presets.TARGETS[study]
+    assert len(measured["levels"]) >= 4
+
+
+def test_summary_states_preset_estimate_and_cost(tmp_path):
+    """A draft inflation run's summary says its preset, an error estimate that bounds its true error against
+    the 1D solution (the estimate is 2x the error measured on this very scene, so the ratio is 2), and its cost."""
+    summary = run_in_process(tmp_path, ["solver.accuracy='draft'"])
+    block = summary["accuracy"]
+    assert block["preset"] == "draft"
+    true = summary["error"]["radial_1d"]["inner_radial_displacement"]
+    assert 1.0 <= block["error_estimate"] / true <= 3.0
+    assert block["wall_time_s"] > 0 and block["dofs"] == summary["dofs"]
+
+
+# ---------------------------------------------------------------- acceptance ladders (make test-hard)
+
+LADDER_CASES = {
+    # scene, the family run (the main one of each ladder), the observed order its levels must show (between)
+    "inflation": ("inflation.toml", "P2, curved cells", (0.8, 6.0)),
+    "collapse": ("collapse.toml", "time step, rho_inf 1.0, h 0.15", (1.7, 2.3)),
+    "modes": ("modes.toml", "P2, curved cells", (0.8, 6.0)),
+}
+
+
+@pytest.mark.ladder
+@pytest.mark.parametrize("study", sorted(LADDER_CASES))
+def test_study_accuracy_ladder(tmp_path, study):
+    """Acceptance: `workbench study accuracy` on the headline scene (its main family) gives at least four levels
+    whose error against the independent reference falls at least tenfold, with accuracy.json (levels with error and
+    wall_time_s), .csv, .md and .png; the observed orders are those of the method (generalised-alpha at rho_inf = 1
+    is second order in the time step)."""
+    scene, family, (low, high) = LADDER_CASES[study]
+    out = tmp_path / study
+    result = command(["study", "accuracy", str(RUNS / scene), "--family", family, "--out", str(out)], timeout=900)
+    assert result.returncode == 0, result.stderr
+    for name in ("accuracy.json", "accuracy.csv", "accuracy.md", "accuracy.png"):
+        assert (out / name).stat().st_size > 0, name
+    data = json.loads((out / "accuracy.json").read_text())
+    levels = data["levels"]
+    assert data["reference"]["kind"] == "independent"
+    assert len(levels) >= 4 and all(level["converged"] for level in levels)
+    assert all(level["wall_time_s"] > 0 and level["peak_memory_mib"] > 50 for level in levels)
+    assert levels[0]["error"] / levels[-1]["error"] >= 10
+    orders = [level["order"] for level in levels if level["order"] is not None]
+    assert low < sum(orders) / len(orders) < high, orders
+    assert len((out / "accuracy.csv").read_text().splitlines()) == len(levels) + 1
+
+
+@pytest.mark.ladder
+@pytest.mark.parametrize("study", sorted(presets.TARGETS))
+def test_standard_preset_meets_its_target_and_its_estimate_brackets_the_error(tmp_path, study):
+    """Acceptance: the headline scene at the standard preset is within its target (inflation and breathing
+    frequency 0.1 %, collapse time 0.5 %) against the independent reference, and the summary's error estimate
+    bounds the true error: 1 <= estimate / true <= 3 (2x the error measured on this scene by the ladder)."""
+    scene = RUNS / f"{study}.toml"
+    summary = run_in_process(tmp_path, ["solver.accuracy='standard'"], scene)
+    name, key = accuracy.LADDERS[study].reference
+    true = summary["error"][name][key]
+    assert true < presets.TARGETS[study]
+    block = summary["accuracy"]
+    assert block["preset"] == "standard"
+    assert 1.0 <= block["error_estimate"] / true <= 3.0
+
+
+OTHER_SHELLS = [  # (study, overrides): a thicker, more compressible shell; a smaller load
+    ("inflation", ["material.poisson_ratio=0.45", "geometry.outer_radius=1.05e-6"]),
+    ("inflation", ["load.inner_pressure=1e5"]),
+    ("modes", ["material.poisson_ratio=0.45", "geometry.outer_radius=1.05e-6"]),
+    ("collapse", ["load.inner_pressure=1e5", "study.end_periods=0.4"]),
+]
+
+
+@pytest.mark.ladder
+@pytest.mark.parametrize("study, sets", OTHER_SHELLS)
+def test_standard_estimate_brackets_the_error_on_other_shells(tmp_path, study, sets):
+    """The estimate, measured on the headline shell, still bounds the true error on shells it is offered for
+    (not thinner, no larger load), within 1 <= estimate / true <= 20; a thinner shell gets no estimate."""
+    scene = RUNS / f"{study}.toml"
+    summary = run_in_process(tmp_path, ["solver.accuracy='standard'", *sets], scene)
+    name, key = accuracy.LADDERS[study].reference
+    true = summary["error"][name][key]
+    assert 1.0 <= summary["accuracy"]["error_estimate"] / true <= 20.0, (true, summary["accuracy"])
+
+
+def test_no_estimate_for_a_thinner_shell():
+    """A shell thinner than the measured one gets no estimate, with the reason (a coarse mesh can be far worse)."""
+    scene = load_scene(RUNS / "inflation.toml", ["solver.accuracy='standard'", "geometry.outer_radius=1.01e-6",
+                                                 "load.inner_pressure=1e5"])
+    block = presets.run_accuracy(scene, {"wall_time_s": 1.0, "dofs": 10})
+    assert block["error_estimate"] is None and "thinner" in block["estimate_source"]

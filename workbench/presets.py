@@ -1,0 +1,177 @@
+"""Accuracy presets (``solver.accuracy`` = draft, standard, fine): resolutions picked from measured ladders.
+
+``PRESETS`` holds, per study, the resolution of each preset and what it
+measured on the study's headline scene (``MEASURED_ON``): the relative
+error of the quantity of interest against the study's reference, the wall
+time and the DOFs. The numbers are copied from the ladders that
+``workbench study accuracy`` wrote to ``docs/accuracy/<study>.json``
+(``tests/test_accuracy.py`` checks they still agree); the presets were
+chosen there by ``choose_presets`` among the levels of the ladder's main family:
+
+* ``standard``: the cheapest level whose error is at most half the study's
+  target (``TARGETS``: inflation displacement and breathing frequency 0.1 %,
+  collapse time 0.5 %);
+* ``draft``: the cheapest level within ten times the target;
+* ``fine``: the most accurate level measured.
+
+Every run's summary carries ``accuracy``: its preset, an error estimate
+(the preset's, or the matching measured level's, error times
+``ESTIMATE_FACTOR``) and what the run cost. The estimate is measured on the
+headline shells and given only for shells like them (``unlike_measured_shell``:
+no thinner shell, no larger load, no effects); the tests check that it
+bounds the true error there and on a thicker, more compressible shell and a
+smaller load, within the band stated in ``tests/test_accuracy.py``.
+
+No DOLFINx and no ``workbench.scene`` import here: the scene loader applies
+the presets.
+"""
+
+from __future__ import annotations
+
+import math
+
+PRESET_NAMES: tuple[str, ...] = ("draft", "standard", "fine")
+TARGETS: dict[str, float] = {"inflation": 1e-3, "collapse": 5e-3, "modes": 1e-3}
+ESTIMATE_FACTOR = 2.0
+MEASURED_ON = {"inflation": "runs/inflation.toml", "collapse": "runs/collapse.toml", "modes": "runs/modes.toml"}
+MEASURED_SHELL = {"inflation": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
+                  "collapse": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
+                  "modes": {"thickness_ratio": 0.02, "pressure_ratio": 0.0}}
+# The keys a ladder level or a preset may set (geometry.mesh_size in units of R_I).
+RESOLUTION_KEYS: tuple[str, ...] = ("geometry.mesh_size", "solver.element_degree", "geometry.geometric_order",
+                                    "geometry.sector", "study.steps_per_period", "study.rho_inf")
+
+# Copied from the ladders' accuracy.json (``presets``), measured 2026-12-16 01:00-01:30 UTC on 2 shared cores;
+# wall_time_s is the ladder level's (the collapse's for 0.4 periods), at the 1-minute load average noted.
+PRESETS: dict[str, dict[str, dict]] = {
+    'inflation': {  # docs/accuracy/inflation.json, load average 12.7-19.4
+        'draft': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
+                 "error": 0.00022095576037489502, "wall_time_s": 8.461875949999921, "dofs": 2937},
+        'standard': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
+                 "error": 0.00022095576037489502, "wall_time_s": 8.461875949999921, "dofs": 2937},
+        'fine': {"label": 'P2 order=2 h=0.06', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.06},
+                 "error": 1.727191868608008e-06, "wall_time_s": 74.94543882500011, "dofs": 20997},
+        'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
+                 "error": 6.613000497475829e-06, "wall_time_s": 51.94649491200016, "dofs": 12330},
+    },
+    'collapse': {  # docs/accuracy/collapse.json, load average 19.3-23.0
+        'draft': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=50', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 50},
+                 "error": 0.0010654974502527057, "wall_time_s": 28.186151400999734, "dofs": 3813},
+        'standard': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=50', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 50},
+                 "error": 0.0010654974502527057, "wall_time_s": 28.186151400999734, "dofs": 3813},
+        'fine': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=200', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 200},
+                 "error": 2.2328115213372053e-05, "wall_time_s": 56.07256357799997, "dofs": 3813},
+    },
+    'modes': {  # docs/accuracy/modes.json, load average 19.9-23.0
+        'draft': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
+                 "error": 6.07529259603299e-05, "wall_time_s": 17.831409940999947, "dofs": 2937},
+        'standard': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
+                 "error": 6.07529259603299e-05, "wall_time_s": 17.831409940999947, "dofs": 2937},
+        'fine': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
+                 "error": 1.919490183128436e-06, "wall_time_s": 91.53138742200008, "dofs": 12330},
+        'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
+                 "error": 1.919490183128436e-06, "wall_time_s": 91.53138742200008, "dofs": 12330},
+    },
+}
+
+
+def resolution_overrides(settings: dict, inner_radius: float) -> list[str]:
+    """``key=value`` overrides of resolution ``settings`` (the mesh size from units of R_I to m)."""
+    def text(key: str, value) -> str:
+        if key == "geometry.mesh_size":
+            value = value * inner_radius
+        return f'{key}="{value}"' if isinstance(value, str) else f"{key}={value!r}"
+
+    return [text(key, value) for key, value in settings.items()]
+
+
+def preset_settings(study: str, name: str) -> dict:
+    """The resolution settings of preset ``name`` for ``study``; ValueError saying why if there is none."""
+    if study not in PRESETS:
+        raise ValueError(f"no measured presets for study {study!r} (only {', '.join(map(repr, PRESETS))})")
+    return dict(PRESETS[study][name]["settings"])
+
+
+def effective_settings(scene) -> dict:
+    """The scene's resolution in RESOLUTION_KEYS terms (the automatic mesh size resolved, units of R_I)."""
+    from geometry.shell import default_mesh_size
+
+    g, s, st = scene.geometry, scene.solver, scene.study
+    values = {"geometry.mesh_size": g.mesh_size / g.inner_radius if g.mesh_size else default_mesh_size(scene.outer_ratio),
+              "solver.element_degree": s.element_degree, "geometry.geometric_order": g.geometric_order,
+              "geometry.sector": g.sector}
+    if st.type == "collapse":
+        values.update({"study.steps_per_period": st.steps_per_period, "study.rho_inf": st.rho_inf})
+    return values
+
+
+def same_resolution(settings: dict, effective: dict) -> bool:
+    """Whether a level's settings (unset: octant, P2, order 2) are a scene's effective resolution."""
+    full = {"geometry.sector": "octant", "solver.element_degree": 2, "geometry.geometric_order": 2, **settings}
+    return set(full) == set(effective) and all(
+        math.isclose(value, effective[key], rel_tol=1e-9) if isinstance(value, float) else value == effective[key]
+        for key, value in full.items())
+
+
+def choose_presets(levels: list[dict], study: str, effective_default: dict, main_family: str) -> dict:
+    """draft, standard, fine from the levels of the ladder's main family (whose error falls at a steady observed
+    order, so no preset rests on a lucky cancellation of errors); ``default``, the level of any family at the
+    scene's own resolution."""
+    measured = [r for r in levels if r["converged"] and r["error"] is not None]
+    done = [r for r in measured if r["family"] == main_family]
+    target = TARGETS[study]
+
+    def entry(r: dict) -> dict:
+        return {"label": r["label"], "family": r["family"], "settings": r["settings"], "error": r["error"],
+                "wall_time_s": r["wall_time_s"], "dofs": r["dofs"], "peak_memory_mib": r["peak_memory_mib"]}
+
+    def cheapest(limit: float) -> dict | None:
+        fitting = [r for r in done if r["error"] <= limit]
+        return entry(min(fitting, key=lambda r: r["wall_time_s"])) if fitting else None
+
+    chosen = {"draft": cheapest(10 * target), "standard": cheapest(0.5 * target),
+              "fine": entry(min(done, key=lambda r: r["error"])) if done else None}
+    default = [r for r in measured if same_resolution(r["settings"], effective_default)]
+    if default:
+        chosen["default"] = entry(default[0])
+    return {name: value for name, value in chosen.items() if value is not None}
+
+
+def unlike_measured_shell(scene) -> str | None:
+    """Why the measured errors do not carry over to ``scene`` (None if they do).
+
+    They are measured on the headline shells (R_O/R_I = 1.02, p/mu = 0.01, or 0 for modes) without effects.
+    A thinner shell is refused: the same mesh can be far worse there (measured: R_O/R_I = 1.01 at p/mu = 0.005,
+    h = 0.3 R_I: 42 % error; h = 0.15 R_I: 4.3 %). So is a larger load, or any effect."""
+    measured = MEASURED_SHELL[scene.study.type]
+    if scene.effects_active:
+        return f"the errors were measured without effects, this scene has {', '.join(scene.effects_active)}"
+    if scene.outer_ratio - 1.0 < measured["thickness_ratio"] * (1 - 1e-9):
+        return (f"the shell is thinner (R_O/R_I - 1 = {scene.outer_ratio - 1.0:.4g}) than the measured one "
+                f"({measured['thickness_ratio']:g}), where a coarse mesh can be far worse")
+    if abs(scene.pressure_ratio) > measured["pressure_ratio"] * (1 + 1e-9):
+        return f"the load p/mu = {scene.pressure_ratio:.4g} is above the measured {measured['pressure_ratio']:g}"
+    return None
+
+
+def run_accuracy(scene, summary: dict) -> dict:
+    """The summary's ``accuracy``: preset, error estimate (and where it comes from), what the run cost."""
+    study = scene.study.type
+    table = PRESETS.get(study, {})
+    name = scene.solver.accuracy
+    effective = effective_settings(scene)
+    entry = table.get(name) if name else next(
+        (e for e in table.values() if same_resolution(e["settings"], effective)), None)
+    out = {"preset": name or None, "error_estimate": None, "estimate_source": None, "measured_on": None,
+           "wall_time_s": summary.get("wall_time_s"), "dofs": summary.get("dofs")}
+    unlike = unlike_measured_shell(scene) if entry is not None else None
+    if unlike:
+        out["estimate_source"] = f"none: {unlike}; run `workbench study accuracy` on this scene"
+    elif entry is not None:
+        out.update({"error_estimate": ESTIMATE_FACTOR * entry["error"], "measured_on": MEASURED_ON[study],
+                    "estimate_source": f"{ESTIMATE_FACTOR:g} x the error measured at {entry['label']} "
+                                       f"on {MEASURED_ON[study]} (workbench.presets)"})
+    else:
+        out["estimate_source"] = ("no measured level at this resolution; run `workbench study accuracy` on the scene"
+                                  if study in PRESETS else f"no accuracy ladder for study {study!r}")
+    return out
