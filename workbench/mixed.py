@@ -3,9 +3,9 @@
 ``solver.formulation = "auto"`` resolves to ``"mixed"`` for nu >= MIXED_FROM_POISSON
 and to ``"displacement"`` below it, so the headline nu = 0.48 cases keep the
 displacement formulation and their numbers. The pressure lives in
-PRESSURE_ELEMENT (with P2 displacements the Taylor-Hood pair, inf-sup stable); the unknowns are solved as
-one block system [u, s] (DOLFINx block assembly, MUMPS LU of the indefinite
-matrix). The displacement stays its own Function on the vector space, so the
+PRESSURE_ELEMENT (with P2 displacements the Taylor-Hood pair, inf-sup stable);
+the unknowns are solved as one block system [u, s] (DOLFINx block assembly,
+a direct LU of the indefinite matrix). The displacement stays its own Function on the vector space, so the
 measures, field writers and mode classifier work on it unchanged.
 """
 
@@ -68,8 +68,7 @@ class PressureField:
 
     Q: object  # dolfinx.fem.FunctionSpace
     s: object  # dolfinx.fem.Function
-
-    element: str  # e.g. "DG0"
+    element: str  # family and degree, e.g. "Lagrange1"
 
     @property
     def dofs(self) -> int:
