@@ -353,7 +353,9 @@ def readme_region(studies: list[dict], images: dict[str, str]) -> str:
               "`workbench run SCENE --accuracy draft|standard|fine` (scene key `solver.accuracy`). Chosen from the "
               "main (last) family of each ladder above (`workbench.presets`): standard is its cheapest level with at "
               "most half the target error (inflation 0.1 %, collapse 0.5 %, modes 0.1 %), draft the cheapest within "
-              "ten times the target, fine its most accurate level; default is the scenes' own resolution where a "
+              "ten times the target, fine its most accurate level, none coarser than h = 0.15 R_I (on h = 0.3 the "
+              "solve converges but writing the fields fails: DOLFINx's XDMF pull-back does not converge on those "
+              "distorted curved cells; the ladders run without fields); default is the scenes' own resolution where a "
               "ladder measured it. The wall times are the ladders' (the collapse's for 0.4 periods). Every run's summary.json has `accuracy`: the preset, "
               "`error_estimate` (2 x the measured error of its level on the headline scene, null at a resolution "
               "not measured) and the run's wall time and DOFs.", "",

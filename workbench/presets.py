@@ -6,7 +6,8 @@ error of the quantity of interest against the study's reference, the wall
 time and the DOFs. The numbers are copied from the ladders that
 ``workbench study accuracy`` wrote to ``docs/accuracy/<study>.json``
 (``tests/test_accuracy.py`` checks they still agree); the presets were
-chosen there by ``choose_presets`` among the levels of the ladder's main family:
+chosen there by ``choose_presets`` among the levels of the ladder's main family
+whose mesh can write its fields (``WRITABLE_MESH_SIZE``):
 
 * ``standard``: the cheapest level whose error is at most half the study's
   target (``TARGETS``: inflation displacement and breathing frequency 0.1 %,
@@ -33,6 +34,10 @@ import math
 PRESET_NAMES: tuple[str, ...] = ("draft", "standard", "fine")
 TARGETS: dict[str, float] = {"inflation": 1e-3, "collapse": 5e-3, "modes": 1e-3}
 ESTIMATE_FACTOR = 2.0
+# The coarsest mesh (units of R_I) a preset may use: on h = 0.3 the solve converges (the ladders run without
+# fields), but writing the fields fails (DOLFINx's XDMF pull-back: "Newton method failed to converge for
+# non-affine geometry" on the distorted curved cells; measured for inflation and modes); h = 0.15 writes them.
+WRITABLE_MESH_SIZE = 0.15
 MEASURED_ON = {"inflation": "runs/inflation.toml", "collapse": "runs/collapse.toml", "modes": "runs/modes.toml"}
 MEASURED_SHELL = {"inflation": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
                   "collapse": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
@@ -45,10 +50,10 @@ RESOLUTION_KEYS: tuple[str, ...] = ("geometry.mesh_size", "solver.element_degree
 # wall_time_s is the ladder level's (the collapse's for 0.4 periods), at the 1-minute load average noted.
 PRESETS: dict[str, dict[str, dict]] = {
     'inflation': {  # docs/accuracy/inflation.json, load average 12.7-19.4
-        'draft': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
-                 "error": 0.00022095576037489502, "wall_time_s": 8.461875949999921, "dofs": 2937},
-        'standard': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
-                 "error": 0.00022095576037489502, "wall_time_s": 8.461875949999921, "dofs": 2937},
+        'draft': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
+                 "error": 0.0001064611623164802, "wall_time_s": 14.54723657500017, "dofs": 3813},
+        'standard': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
+                 "error": 0.0001064611623164802, "wall_time_s": 14.54723657500017, "dofs": 3813},
         'fine': {"label": 'P2 order=2 h=0.06', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.06},
                  "error": 1.727191868608008e-06, "wall_time_s": 74.94543882500011, "dofs": 20997},
         'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
@@ -63,10 +68,10 @@ PRESETS: dict[str, dict[str, dict]] = {
                  "error": 2.2328115213372053e-05, "wall_time_s": 56.07256357799997, "dofs": 3813},
     },
     'modes': {  # docs/accuracy/modes.json, load average 19.9-23.0
-        'draft': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
-                 "error": 6.07529259603299e-05, "wall_time_s": 17.831409940999947, "dofs": 2937},
-        'standard': {"label": 'P2 order=2 h=0.3', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.3},
-                 "error": 6.07529259603299e-05, "wall_time_s": 17.831409940999947, "dofs": 2937},
+        'draft': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
+                 "error": 4.14553414304624e-05, "wall_time_s": 26.73156814799995, "dofs": 3813},
+        'standard': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
+                 "error": 4.14553414304624e-05, "wall_time_s": 26.73156814799995, "dofs": 3813},
         'fine': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
                  "error": 1.919490183128436e-06, "wall_time_s": 91.53138742200008, "dofs": 12330},
         'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
@@ -118,7 +123,8 @@ def choose_presets(levels: list[dict], study: str, effective_default: dict, main
     order, so no preset rests on a lucky cancellation of errors); ``default``, the level of any family at the
     scene's own resolution."""
     measured = [r for r in levels if r["converged"] and r["error"] is not None]
-    done = [r for r in measured if r["family"] == main_family]
+    done = [r for r in measured if r["family"] == main_family
+            and r["settings"].get("geometry.mesh_size", 0.0) <= WRITABLE_MESH_SIZE]
     target = TARGETS[study]
 
     def entry(r: dict) -> dict:
