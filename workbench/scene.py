@@ -218,7 +218,7 @@ FIELDS: tuple[Field, ...] = (
            doc="half-angle of the polar patch of the inner face that `load.support = \"pole-patch\"` holds; the mesh is split there", when=_OPEN),
     _field("geometry.rim_refinement", float, "1", 3.0, ge(1), le(4),
            doc="element size on the rim is the in-plane size over this, graded back to the in-plane size 0.3 R_I from the rim", when=_OPEN),
-    _field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin shell"),
+    _field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin shell (0.15 R_I on the layered mesh of a shell thinner than 0.01 R_I, see `geometry.thickness_layers`)"),
     _field("geometry.geometric_order", (1, 2), "1", 2, doc="polynomial order of the cell geometry (2: curved cells)"),
     _field("geometry.cell", ("tetrahedron",), "", "tetrahedron", doc="cell type of the mesh"),
     _field("geometry.thickness_layers", int, "1", 0, ge(0), le(8),
