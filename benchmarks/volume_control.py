@@ -1,12 +1,14 @@
-"""Benchmark: the cost of a volume-controlled Newton iteration against a pressure-controlled one.
+"""Benchmark: a volume-controlled Newton iteration against a pressure-controlled one on the same shell.
 
 Both solve the thesis's shell (runs/inflation.toml and runs/limit_point.toml:
-the same mesh and solver) in one process, one after the other: pressure control ramps p/mu to 0.02 (83 %
-of p_max) in 10 steps, volume control traces the inner stretch to 1.3 (the
-same part of the curve) in 10 steps. Per Newton iteration: residual,
-Jacobian (for volume control including the fill of the bordered matrix) and
-linear solve (the factorisation; with the bordered matrix's dense pressure
-row and column). Prints a table; not a test.
+the same mesh and solver) in one process, one after the other: pressure
+control ramps p/mu to 0.02 (83 % of p_max) in 10 steps, volume control
+traces the inner stretch to 1.3 (about the same part of the curve) in 10
+steps. Reported: Newton iterations, the Jacobian assembly per evaluation (for
+volume control including the fill of the bordered matrix), and the LU
+factorisation of each solver's own matrix (K, or the bordered matrix with its
+dense pressure row and column; mean of 3 KSP set-ups at the final state) for
+each MUMPS ordering. Prints a table; not a test.
 
     .venv/bin/python benchmarks/volume_control.py
 """
@@ -14,6 +16,7 @@ row and column). Prints a table; not a test.
 from __future__ import annotations
 
 import logging
+import time
 
 from mpi4py import MPI
 
@@ -22,15 +25,21 @@ from workbench.scene import load_scene
 from workbench.studies import inflation
 
 SCENE = "runs/limit_point.toml"
-ORDERINGS = ("amf", "qamd", "amd")  # qamd detects quasi-dense rows, such as the pressure's
 PRESSURE_SCENE = "runs/inflation.toml"  # the same shell, mesh and solver under pressure control
+ORDERINGS = ("amf", "qamd", "amd")  # qamd detects quasi-dense rows, such as the pressure's
 
 
-def per_iteration(problem, iterations: int) -> tuple[float, float, float]:
-    """(residual, Jacobian, solve) in ms per Newton iteration from the problem's accumulated timings."""
-    t = problem.timings
-    return (1e3 * t.assemble_residual / t.residual_evaluations, 1e3 * t.assemble_jacobian / t.jacobian_evaluations,
-            1e3 * t.solve / iterations)
+def factorisation_ms(solver, matrix, assemble, repeats: int = 3) -> float:
+    """Mean wall time (ms) of the LU factorisation (KSP set-up) of the solver's matrix, freshly assembled."""
+    ksp = solver.snes.getKSP()
+    total = 0.0
+    for _ in range(repeats):
+        assemble()
+        ksp.setOperators(matrix)
+        start = time.perf_counter()
+        ksp.setUp()
+        total += time.perf_counter() - start
+    return 1e3 * total / repeats
 
 
 def main() -> None:
@@ -38,29 +47,33 @@ def main() -> None:
     comm = MPI.COMM_WORLD
     quiet = Log(comm, quiet=True)
     rows = []
-    pressure = load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10"])
-    problem = inflation.setup(pressure, comm, quiet)
-    steps = problem.ramp(quiet)
-    rows.append(("pressure control, p/mu 0 -> 0.02", problem.disc.dofs, sum(s.report.iterations for s in steps),
-                 per_iteration(problem, sum(s.report.iterations for s in steps))))
     for ordering in ORDERINGS:
-        volume = load_scene(SCENE, ["study.target_stretch=1.3", "study.load_steps=10", f"solver.mumps_ordering={ordering}"])
-        problem = inflation.setup(volume, comm, quiet)
-        solver = problem.solver
+        order = f"solver.mumps_ordering={ordering}"
+        problem = inflation.setup(load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10", order]),
+                                  comm, quiet)
+        s = problem.solver
+        iterations = sum(step.report.iterations for step in problem.ramp(quiet))
+        jacobian = 1e3 * problem.timings.assemble_jacobian / problem.timings.jacobian_evaluations
+        lu = factorisation_ms(s, s._A, lambda: s._assemble_jacobian(None, s._x, s._A, s._A))
+        rows.append((f"pressure control, p/mu 0 -> 0.02, {ordering}", problem.disc.dofs, iterations, jacobian, lu))
+
+        problem = inflation.setup(load_scene(SCENE, ["study.target_stretch=1.3", order]), comm, quiet)
+        v = problem.solver
         iterations = 0
         for k in range(1, 11):
-            solver.target_volume = solver.reference_volume * (1.0 + 0.03 * k) ** 3
-            report = solver.solve()
+            v.target_volume = v.reference_volume * (1.0 + 0.03 * k) ** 3
+            report = v.solve()
             if not report.converged:
                 raise SystemExit(f"volume-controlled step {k} failed: {report.reason}")
             iterations += report.iterations
-        rows.append((f"volume control, stretch 1 -> 1.3, MUMPS ordering {ordering}", problem.disc.dofs + 1, iterations,
-                     per_iteration(problem, iterations)))
+        jacobian = 1e3 * problem.timings.assemble_jacobian / problem.timings.jacobian_evaluations
+        lu = factorisation_ms(v, v._M, lambda: v._assemble_jacobian(None, v._X, None, None))
+        rows.append((f"volume control, stretch 1 -> 1.3, {ordering}", problem.disc.dofs + 1, iterations, jacobian, lu))
     if comm.rank == 0:
-        print("| control | unknowns | Newton its | residual ms | Jacobian ms | solve ms |")
-        print("|---|---|---|---|---|---|")
-        for name, dofs, its, (res, jac, sol) in rows:
-            print(f"| {name} | {dofs} | {its} | {res:.0f} | {jac:.0f} | {sol:.0f} |")
+        print("| control, MUMPS ordering | unknowns | Newton its (10 steps) | Jacobian ms | LU ms |")
+        print("|---|---|---|---|---|")
+        for name, dofs, its, jacobian, lu in rows:
+            print(f"| {name} | {dofs} | {its} | {jacobian:.0f} | {lu:.0f} |")
 
 
 if __name__ == "__main__":
