@@ -37,7 +37,7 @@ class LinearSolver:
 
     name: str = "mumps"
     rtol: float = 1e-10  # for the iterative choice only
-    ordering: str = "pord"  # MUMPS only: a key of MUMPS_ORDERINGS (scene key solver.mumps_ordering)
+    ordering: str = "amf"  # MUMPS only: a key of MUMPS_ORDERINGS (scene key solver.mumps_ordering)
 
     @property
     def needs_near_nullspace(self) -> bool:
