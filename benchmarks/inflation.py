@@ -751,7 +751,8 @@ def knob_sentences(records: list[dict]) -> list[str]:
         if amf is not None:
             gain = _solve_per_iteration(amf) / _solve_per_iteration(best)
             fewest = min(orderings, key=lambda r: r["mumps"]["elimination_flops"])
-            s += (f" The fastest measured, {best['mumps_ordering']}, is {gain:.2f}x faster than amf; the fewest flops "
+            s += ((" amf was the fastest measured" if best is amf else
+                   f" The fastest measured, {best['mumps_ordering']}, is {gain:.2f}x faster than amf") + "; the fewest flops "
                   f"(MUMPS's own count, independent of the machine's load): {fewest['mumps_ordering']}, "
                   f"{amf['mumps']['elimination_flops'] / fewest['mumps']['elimination_flops']:.2f}x fewer than amf.")
         parts.append(s)
