@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run test test-hard bench readme accuracy-readme clean
+.PHONY: setup debs run test test-hard bench bench-baseline readme accuracy-readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -50,6 +50,9 @@ test-hard: setup
 bench: setup
 	$(PY) benchmarks/inflation.py
 	$(PY) benchmarks/collapse.py
+
+bench-baseline: setup
+	$(PY) benchmarks/baseline.py
 
 # Run the three accuracy ladders (about 15 minutes on an idle 2-core machine) and rewrite the README's
 # "What accuracy costs" region between its markers; the plots and ladders go to docs/accuracy/.
