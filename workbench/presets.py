@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 
-PRESET_NAMES: tuple[str, ...] = ("draft", "standard", "fine")
 TARGETS: dict[str, float] = {"inflation": 1e-3, "collapse": 5e-3, "modes": 1e-3}
 ESTIMATE_FACTOR = 2.0
 # The coarsest mesh (units of R_I) a preset may use: on h = 0.3 the solve converges (the ladders run without
@@ -42,10 +41,6 @@ MEASURED_ON = {"inflation": "runs/inflation.toml", "collapse": "runs/collapse.to
 MEASURED_SHELL = {"inflation": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
                   "collapse": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
                   "modes": {"thickness_ratio": 0.02, "pressure_ratio": 0.0}}
-# The keys a ladder level or a preset may set (geometry.mesh_size in units of R_I).
-RESOLUTION_KEYS: tuple[str, ...] = ("geometry.mesh_size", "solver.element_degree", "geometry.geometric_order",
-                                    "geometry.sector", "study.steps_per_period", "study.rho_inf")
-
 # Copied from the ladders' accuracy.json (``presets``), measured 2026-12-16 01:00-01:30 UTC on 2 shared cores;
 # wall_time_s is the ladder level's (the collapse's for 0.4 periods), at the 1-minute load average noted.
 PRESETS: dict[str, dict[str, dict]] = {
@@ -98,7 +93,7 @@ def preset_settings(study: str, name: str) -> dict:
 
 
 def effective_settings(scene) -> dict:
-    """The scene's resolution in RESOLUTION_KEYS terms (the automatic mesh size resolved, units of R_I)."""
+    """The scene's mesh size (units of R_I, the automatic one resolved), degree, order, sector (collapse: steps, rho_inf)."""
     from geometry.shell import default_mesh_size
 
     g, s, st = scene.geometry, scene.solver, scene.study
