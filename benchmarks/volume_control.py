@@ -25,7 +25,7 @@ from workbench.scene import load_scene
 from workbench.studies import inflation
 
 SCENE = "runs/limit_point.toml"
-PRESSURE_SCENE = "runs/inflation.toml"  # the same shell, mesh and solver under pressure control
+PRESSURE_SCENE = "runs/inflation.toml"  # the same shell and mesh; full Newton (refactor_every 1) as in limit_point
 ORDERINGS = ("amf", "qamd", "amd")  # qamd detects quasi-dense rows, such as the pressure's
 
 
@@ -49,7 +49,8 @@ def main() -> None:
     rows = []
     for ordering in ORDERINGS:
         order = f"solver.mumps_ordering={ordering}"
-        problem = inflation.setup(load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10", order]),
+        problem = inflation.setup(load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10",
+                                                              "solver.refactor_every=1", order]),
                                   comm, quiet)
         s = problem.solver
         iterations = sum(step.report.iterations for step in problem.ramp(quiet))
