@@ -189,6 +189,7 @@ class Checkpointing:
         stop = self.out.comm.allreduce(self._stop, op=MPI.LOR)
         state = dynamics.state()
         if stop or state.step % self.every == 0:
+            self.out.flush_histories()  # a resumed run cuts the history on disk back to this step
             self.files.write(state)
         if stop:
             raise Interrupted(f"interrupted by SIGTERM at t = {state.time:.6g} (step {state.step}); a checkpoint of "

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import ufl
+from mpi4py import MPI
 
 from forms import FormContext
 from geometry.shell import GROUPS, ShellMesh
@@ -84,14 +85,28 @@ def _symmetry_bcs(shell: ShellMesh, V) -> list:
 
 
 def _point_support_bcs(shell: ShellMesh, V) -> list:
+    """The 3-2-1 support at the inner-face nodes in the directions of _POINT_SUPPORTS (the innermost node on each
+    axis ray, so a radially perturbed mesh, geometry.imperfection, is held at the same points)."""
     tol = 1e-8
     bcs = []
     found = 0
     for point, components in _POINT_SUPPORTS:
-        target = np.array(point)[:, None]
+        direction = np.array(point)[:, None]
+        radii = []
+
+        def on_ray(x: np.ndarray) -> np.ndarray:
+            radius = np.linalg.norm(x, axis=0)
+            mask = np.linalg.norm(x / radius - direction, axis=0) < tol
+            radii.extend(radius[mask])
+            return mask
+
+        compat.locate_sub_dofs_geometrical(V.sub(components[0]), on_ray)
+        inner = shell.mesh.comm.allreduce(min(radii, default=np.inf), op=MPI.MIN)
         for component in components:
             sub = V.sub(component)
-            dofs = compat.locate_sub_dofs_geometrical(sub, lambda x: np.linalg.norm(x - target, axis=0) < tol)
+            dofs = compat.locate_sub_dofs_geometrical(
+                sub, lambda x: (np.linalg.norm(x / np.linalg.norm(x, axis=0) - direction, axis=0) < tol)
+                & (np.abs(np.linalg.norm(x, axis=0) - inner) < tol))
             found += compat.count_owned(V, dofs)
             bcs.append(compat.dirichlet_zero(sub, dofs))
     found = shell.mesh.comm.allreduce(found)

@@ -54,6 +54,7 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
             summary["interrupted"] = True
         out.log(f"error: {error}")
         status = 3 if isinstance(error, Interrupted) else 1
+    out.flush_histories()
     summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     if status == 0:
         summary["accuracy"] = run_accuracy(scene, summary)

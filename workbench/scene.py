@@ -224,6 +224,15 @@ FIELDS: tuple[Field, ...] = (
     _field("geometry.thickness_layers", int, "1", 0, ge(0), le(8),
            doc="`0`: automatic, gmsh's unstructured tetrahedra, except for a shell thinner than 0.01 R_I with an automatic `geometry.mesh_size`, which gets one layer at 0.15 R_I; N ≥ 1: the inner face's triangles extruded radially through the thickness in N layers of prisms, three tetrahedra each (no sliver cells: for shells much thinner than `geometry.mesh_size`)",
            when=("geometry.sector", CLOSED_SECTORS)),
+    _field("geometry.imperfection", float, "1", 0.0, ge(0), le(0.5),
+           doc="amplitude of a shape imperfection, relative to the thickness R_O − R_I: every mesh node is moved radially by this × (R_O − R_I) × P_n(cos Θ), n = `geometry.imperfection_degree` (`0`: the perfect sphere)",
+           when=("geometry.sector", CLOSED_SECTORS)),
+    _field("geometry.imperfection_degree", int, "1", 2, ge(1), le(30),
+           doc="degree n of the Legendre polynomial of the imperfection (axisymmetric about z); an octant admits only even n",
+           when=("geometry.sector", CLOSED_SECTORS)),
+    _field("geometry.thickness_layers", int, "1", 0, ge(0), le(8),
+           doc="`0`: automatic, gmsh's unstructured tetrahedra, except for a shell thinner than 0.01 R_I with an automatic `geometry.mesh_size`, which gets one layer at 0.15 R_I; N ≥ 1: the inner face's triangles extruded radially through the thickness in N layers of prisms, three tetrahedra each (no sliver cells: for shells much thinner than `geometry.mesh_size`)",
+           when=("geometry.sector", CLOSED_SECTORS)),
     _field("material.model", ("neo-hookean", "liquid-crystal"), "", "neo-hookean",
            doc="the shell's model: the compressible neo-Hookean solid of the 3D studies, or the thin liquid-crystal shell of the reduced Rayleigh-Plesset model (thesis ch. 4)"),
     _field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ", when=_NEO_HOOKEAN),
@@ -274,6 +283,8 @@ FIELDS: tuple[Field, ...] = (
            doc="collapse, rupture: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
     _field("study.refactor_every", int, "1", 10, ge(0), le(1000),
            doc="collapse, rupture: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
+    _field("study.stability_check", bool, "", False,
+           doc="collapse: compute the lowest eigenvalues of the tangent stiffness at the most compressed state even when no non-spherical growth was flagged (a flagged run always gets this check)"),
     _field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
     _field("study.target_frequency", float, "Hz", 0.0, ge(0),
            doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
@@ -593,6 +604,10 @@ def _resolve(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[
     if "gas" in raw and values["geometry.sector"] not in CLOSED_SECTORS:
         raise _error(source, "gas", f"needs a closed cavity, but geometry.sector = {values['geometry.sector']!r} "
                      f"is an open shell (its gas would escape); use {' or '.join(map(repr, CLOSED_SECTORS))}")
+    if values["geometry.sector"] == "octant" and values["geometry.imperfection"] and values["geometry.imperfection_degree"] % 2:
+        raise _error(source, "geometry.imperfection_degree", f"an odd degree ({values['geometry.imperfection_degree']}) "
+                     "is not symmetric about z = 0, which the octant's symmetry plane imposes; use an even degree or "
+                     "geometry.sector = \"full\"")
     return values
 
 

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from workbench import compat, effects, plots
+from workbench import compat, effects, nonspherical, plots
 from workbench.checkpoint import Checkpointing
 from workbench.dynamics import MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
 from workbench.fields import FieldWriter
@@ -31,11 +31,14 @@ from workbench.quantities import Measures
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
-from workbench.signals import damped_oscillation_fit, forced_response_fit, oscillation_metrics
+from workbench.signals import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
 from workbench.scene import Scene
 from workbench.studies import inflation, study_summary
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
+#: The 1D reference runs at most this many linear periods (its metrics are read in the first 1.5; an explicit
+#: step below the thickness modes costs about 1 s a period).
+REFERENCE_PERIODS = 3
 
 
 MODELS = ("neo-hookean",)
@@ -98,9 +101,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
     dt, end = time_settings(scene, omega_1)
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * scene.time_scale * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {scene.time_scale:.4g} s)")
-    motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
+    reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
+    motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=reference_end)
     if motion:
-        log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}")
+        log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}"
+            + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     else:
         log(f"with {', '.join(scene.effects_active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
@@ -119,6 +124,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         if scene.effects_active else None
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
     measures = Measures(disc)
+    harmonics = nonspherical.InnerFaceHarmonics(disc)
+    degree_names = nonspherical.degree_columns(harmonics.max_degree)
+    compressed = {"inner": math.inf, "time": None, "state": disc.u.vector.copy()}  # the most compressed state
     strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
     copies = disc.sector_copies
     energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
@@ -131,6 +139,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         m = measures.evaluate()
         kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
         strain_energy = copies * compat.assemble_scalar(strain, comm)
+        if m.inner_radial_displacement < compressed["inner"]:
+            compressed.update(inner=m.inner_radial_displacement, time=t)
+            disc.u.vector.copy(compressed["state"])
         history.append({
             "step": step, "time": t, "time_s": t * scene.time_scale,
             "inner_radial_displacement": m.inner_radial_displacement,
@@ -139,6 +150,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
             "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
             "total_energy_j": (kinetic + strain_energy) * energy_scale,
             "newton_iterations": iterations,
+            **dict(zip(degree_names, harmonics.amplitudes()[1:])),
         })
         if writer and (step == 0 or (every and step % every == 0)):
             writer.append(t)
@@ -179,11 +191,15 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if metrics["period"] is None:
         log("note: the run ended before a full period (needs about 1.3 periods); results.period is null")
     spread = history.column("inner_spread")
-    amplitude = abs(history.rows[0]["inner_radial_displacement"])
-    if amplitude and spread.max() > 0.01 * amplitude:
-        log(f"note: non-spherical motion grew from {spread[0]:.2g} to {spread.max():.2g} R_I (RMS over the inner face), "
-            f"{spread.max() / amplitude:.1%} of the initial displacement, growing while the shell is compressed (dynamic buckling), which the "
-            f"1D reference cannot show")
+    growth = nonspherical.growth_report(t, spread, {n: history.column(name) for n, name in enumerate(degree_names, 1)},
+                                        history.rows[0]["inner_radial_displacement"] - rest[0])
+    growth["seeded_degree"] = scene.geometry.imperfection_degree if scene.geometry.imperfection else None
+    if growth["flagged"] or scene.study.stability_check:
+        growth["modal_check"] = nonspherical.modal_check(disc, problem.material, compressed["state"], omega_1, log)
+        growth["modal_check"]["time"] = compressed["time"]
+    if growth["flagged"]:
+        metrics, dropped = non_spherical_past(metrics, growth, t, inner)
+        log(flag_note(growth, dropped))
     results = {
         **metrics,
         "collapse_time_s": metrics["collapse_time"] * scene.time_scale if metrics["collapse_time"] is not None else None,
@@ -192,6 +208,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "energy_drift": None if bubble else float(np.max(np.abs(energy - energy[0])) / energy[0]),
         "initial_strain_energy_j": energy[0] * energy_scale,
         "max_inner_spread": float(spread.max()),
+        "non_spherical": growth,
         "steps": steps,
         "time_step": dt,
     }
@@ -217,13 +234,49 @@ def run(scene: Scene, out: RunOutput) -> dict:
             "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
             "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS},
         }
-        log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
-            f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
-            f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift {results['energy_drift']:.2e}")
+        if results["collapse_time"] is None:
+            log(f"no spherical collapse time (the non-spherical flag came first); 1D nonlinear {radial_1d['collapse_time']:.6g}, "
+                f"linear {linear['collapse_time']:.6g}; energy drift {results['energy_drift']:.2e}")
+        else:
+            log(f"collapse time {results['collapse_time']:.6g} ({results['collapse_time_s'] * 1e9:.4g} ns): 1D nonlinear "
+                f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
+                f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift "
+                f"{results['energy_drift']:.2e}")
     if scene.output.plots and comm.rank == 0:
         files += plots.collapse_plots(out.directory, scene, history, motion, linear,
                                       radial.linear_inflation(p_hat, ratio, nu))
+        files += nonspherical.amplitude_plot(out.directory, t, {n: history.column(name) for n, name in
+                                                                enumerate(degree_names, 1)}, spread, growth)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
+
+
+def non_spherical_past(metrics: dict, growth: dict, t: np.ndarray, inner: np.ndarray) -> tuple[dict, list[str]]:
+    """The metrics with every value read after the non-spherical flag set to None (not a spherical answer),
+    and the names of those values."""
+    flag = growth["flag_time"]
+    crossings = zero_crossings(t, inner)
+    read_at = {"collapse_time": metrics["collapse_time"], "outer_collapse_time": metrics["outer_collapse_time"],
+               "period": crossings[2] if metrics["period"] is not None else None}
+    dropped = [key for key, when in read_at.items() if when is not None and when > flag]
+    kept = {**metrics, **{key: None for key in dropped}}
+    kept["min_inner_displacement"] = float(np.min(inner[t <= flag]))
+    return kept, dropped
+
+
+def flag_note(growth: dict, dropped: list[str]) -> str:
+    """The log line of a flagged run: what grew, when it was flagged, what the modal check says, what is not reported."""
+    degree = growth["seeded_degree"] or growth["dominant_degree"]
+    unstable = growth["modal_check"]["unstable"]
+    return (f"note: non-spherical motion grew from {growth['initial_spread']:.2g} to {growth['max_spread']:.2g} R_I (RMS "
+            f"over the inner face; {'the seeded ' if growth['seeded_degree'] else ''}degree {degree} by a factor "
+            f"{growth['degrees'][str(degree)]['growth_factor']:.3g}, the largest now degree {growth['dominant_degree']}), "
+            f"flagged at t = {growth['flag_time']:.4g} (RMS above {nonspherical.FLAG_FRACTION:.0%} of the initial "
+            f"displacement); "
+            + ("the most compressed state is unstable (dynamic buckling)" if unstable else
+               "the most compressed state is stable: not buckling, a parametric or mesh-coupled transfer into those modes")
+            + "; " + (f"{', '.join(dropped)} read after the flag {'is' if len(dropped) == 1 else 'are'} not reported (null)"
+                      if dropped else "every reported time was read before the flag")
+            + "; the degree amplitudes are in history.csv")
 
 
 def buckling_context(history) -> str:

@@ -16,6 +16,7 @@ from forms import residual
 from forms.gas import Gas
 from forms.loads import FollowerPressure
 from forms.material import NeoHookean
+from geometry.imperfection import perturb_mesh
 from geometry.layered_shell import LAYERED_MESH_SIZE, automatic_layers, build_layered_shell
 from geometry.shell import build_shell
 from workbench import compat, effects, mixed, plots
@@ -54,9 +55,13 @@ def mesh_scene(scene: Scene, comm):
     mesh_size = g.mesh_size / g.inner_radius if g.mesh_size else None
     layers = g.thickness_layers or automatic_layers(scene.outer_ratio, mesh_size)
     if layers:
-        return build_layered_shell(comm, scene.outer_ratio, sector=g.sector, layers=layers,
-                                   mesh_size=mesh_size or LAYERED_MESH_SIZE, geometric_order=g.geometric_order)
-    return build_shell(comm, scene.outer_ratio, sector=g.sector, mesh_size=mesh_size, geometric_order=g.geometric_order)
+        shell = build_layered_shell(comm, scene.outer_ratio, sector=g.sector, layers=layers,
+                                    mesh_size=mesh_size or LAYERED_MESH_SIZE, geometric_order=g.geometric_order)
+    else:
+        shell = build_shell(comm, scene.outer_ratio, sector=g.sector, mesh_size=mesh_size, geometric_order=g.geometric_order)
+    if g.imperfection:
+        perturb_mesh(shell.mesh, g.imperfection * (scene.outer_ratio - 1.0), g.imperfection_degree)
+    return shell
 
 
 @dataclass

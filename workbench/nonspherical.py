@@ -1,0 +1,182 @@
+"""Non-spherical motion of a collapsing shell: degree amplitudes, their growth, and the modal stability check.
+
+The radial displacement w = |x| - |X| (units of R_I) of the inner face is
+fitted by least squares, at the inner-face nodes, with the real spherical
+harmonics Y_nm up to degree ``MAX_DEGREE`` (an octant's field is first
+mirrored to the whole sphere, as in workbench.modeshapes). The amplitude of
+degree n is the RMS over the sphere of its part, A_n = sqrt(sum_m c_nm^2 / 4 pi)
+(orthonormal Y_nm), so sum over n >= 1 of A_n^2 is the square of the inner
+face's RMS spread (to the degrees beyond MAX_DEGREE). n = 1 is a translation
+of the face; the deformation modes are n >= 2.
+
+A breathing shell compressed past its buckling pressure lets these grow; the
+run is then flagged when the non-spherical RMS exceeds ``FLAG_FRACTION`` of
+the initial displacement, and the values read after that time are not
+reported as the spherical answer. The modal check takes the most compressed
+state and counts the negative eigenvalues of K phi = omega^2 M phi, K the
+tangent stiffness of the elastic energy there (workbench.eigen), with the
+lowest modes classified by shape (rigid rotations of a stressed free shell
+have a small negative curvature of their own and are left out: torsional n = 1).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from petsc4py import PETSc
+
+from workbench import compat
+from workbench.discretisation import Discretisation
+from workbench.eigen import count_below, solve_eigenproblem
+from workbench.modeshapes import ModeClassifier, mirror_octant, real_harmonic
+
+MAX_DEGREE = 16
+#: Non-spherical RMS of the inner face, as a fraction of the initial inner displacement, that flags buckling.
+FLAG_FRACTION = 0.01
+#: Amplitudes (R_I) below this are round-off: the degree is absent (an octant's odd degrees).
+ROUND_OFF = 1e-13
+#: Eigenpairs computed near the shift in the modal check.
+CHECK_MODES = 8
+
+
+def degree_columns(max_degree: int = MAX_DEGREE) -> list[str]:
+    """History column names of the degree amplitudes n = 1..max_degree."""
+    return [f"inner_degree_{n}" for n in range(1, max_degree + 1)]
+
+
+class InnerFaceHarmonics:
+    """Degree amplitudes A_n (n = 0..max_degree) of the inner face's radial displacement; one gather per call."""
+
+    def __init__(self, disc: Discretisation, max_degree: int = MAX_DEGREE):
+        self.comm = disc.comm
+        self.u = disc.u
+        self.max_degree = max_degree
+        self.octant = disc.shell.sector == "octant"
+        V = disc.V
+        dofs = compat.locate_facet_dofs(V, disc.shell.facets("inner"))
+        self._nodes = dofs[dofs < V.dofmap.index_map.size_local]
+        points = self.comm.gather(V.tabulate_dof_coordinates()[self._nodes], root=0)
+        self._points = self._solver = self._degrees = None
+        if self.comm.rank == 0:
+            self._points = np.concatenate(points)
+            sphere = mirror_octant(self._points, self._points)[0] if self.octant else self._points
+            columns, degrees = [], []
+            for n in range(max_degree + 1):
+                for m in range(-n, n + 1):
+                    columns.append(real_harmonic(n, m, sphere))
+                    degrees.append(n)
+            self._solver = np.linalg.pinv(np.column_stack(columns))
+            self._degrees = np.array(degrees)
+
+    def amplitudes(self) -> np.ndarray:
+        """A_n, n = 0..max_degree (units of R_I), the same array on every rank."""
+        local = self.u.x.array.reshape(-1, 3)[self._nodes]
+        gathered = self.comm.gather(local, root=0)
+        result = None
+        if self.comm.rank == 0:
+            u = np.concatenate(gathered)
+            w = np.linalg.norm(self._points + u, axis=1) - np.linalg.norm(self._points, axis=1)
+            if self.octant:
+                w = np.tile(w, 8)  # a radial displacement is even under the mirrors
+            c = self._solver @ w
+            result = np.sqrt(np.bincount(self._degrees, weights=c ** 2) / (4 * math.pi))
+        return self.comm.bcast(result, root=0)
+
+
+def growth_report(t: np.ndarray, spread: np.ndarray, degrees: dict[int, np.ndarray], initial_displacement: float) -> dict:
+    """The non-spherical growth of a run: flag time, growth factors and mean e-folding rates (per gamma).
+
+    ``spread`` is the inner face's RMS spread, ``degrees`` the amplitude histories by degree (n >= 1).
+    Growth of a degree: from its smallest amplitude before its largest to that largest (an imperfect
+    shell's own degree is partly rounded out by the inflation and passes through a minimum in the
+    compression before it grows); rate: the logarithm of the factor over the time between the two.
+    The flag fires at the first time the spread exceeds FLAG_FRACTION |initial_displacement|."""
+    threshold = FLAG_FRACTION * abs(initial_displacement)
+    above = np.nonzero(spread > threshold)[0] if threshold > 0 else np.array([], dtype=int)
+    per_degree = {}
+    for n, a in degrees.items():
+        peak = int(np.argmax(a))
+        trough = int(np.argmin(a[:peak + 1]))
+        present = a[trough] > ROUND_OFF  # else absent (an octant's odd degrees): no factor
+        factor = float(a[peak] / a[trough]) if present else None
+        per_degree[n] = {"initial": float(a[0]), "min": float(a[trough]), "time_of_min": float(t[trough]),
+                         "max": float(a[peak]), "time_of_max": float(t[peak]), "growth_factor": factor,
+                         "mean_rate": float(math.log(factor) / (t[peak] - t[trough])) if present and peak > trough
+                         else None}
+    deforming = {n: v for n, v in per_degree.items() if n >= 2}
+    dominant = max(deforming, key=lambda n: deforming[n]["max"]) if deforming else None
+    return {
+        "flagged": bool(above.size),
+        "flag_time": float(t[above[0]]) if above.size else None,
+        "flag_threshold": threshold,
+        "initial_spread": float(spread[0]),
+        "max_spread": float(spread.max()),
+        "dominant_degree": dominant,
+        "degrees": {str(n): v for n, v in per_degree.items()},
+    }
+
+
+def modal_check(disc: Discretisation, material, state, omega_reference: float, log) -> dict:
+    """Stability of the state whose displacement is ``state`` (a PETSc Vec): the lowest eigenvalues of the elastic tangent.
+
+    K phi = omega^2 M phi with K the tangent stiffness of the elastic energy at that state (the shell is free:
+    released, no load). An octant keeps its symmetry planes (only its symmetric modes are seen); the full
+    shell is free, its translations at omega^2 = 0 and its rotations near it (spheroidal and torsional
+    n = 1, left out of the verdict). The matrix inertia counts the eigenvalues below -1e-6 omega_reference^2;
+    the CHECK_MODES lowest are computed by shift-invert on K + s M, s from the inertia so that it is positive
+    definite, and classified by shape. Unstable: a deforming mode (n != 1) with omega^2 < 0."""
+    from workbench.studies.modes import modal_forms
+
+    saved = disc.u.vector.copy()
+    state.copy(disc.u.vector)
+    compat.scatter_forward(disc.u)
+    stiffness, mass, bcs = modal_forms(disc, (material,))
+    K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
+    M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
+    scale = omega_reference ** 2
+    negative = count_below(K, M, -1e-6 * scale, symmetrize=True)
+    shift = 8.0 * scale  # one factorisation for the states measured (lowest omega^2 -76 at 5 % hoop strain)
+    while count_below(K, M, -shift, symmetrize=True):
+        shift *= 4.0
+    K.axpy(shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+    pairs = solve_eigenproblem(K, M, 1e-3 * scale, CHECK_MODES, symmetric=False)
+    classifier = ModeClassifier(disc, rigid_omega=0.0)
+    modes = []
+    for pair in pairs:
+        shape = classifier.classify(pair.vector, 1.0)
+        modes.append({"omega_squared": pair.omega_squared - shift, "kind": shape.kind, "degree": shape.degree,
+                      "radial_participation": shape.radial_participation})
+    saved.copy(disc.u.vector)
+    compat.scatter_forward(disc.u)
+    deforming = [m for m in modes if m["degree"] != 1]
+    lowest = min(deforming or modes, key=lambda m: m["omega_squared"])
+    unstable = lowest["degree"] != 1 and lowest["omega_squared"] < 0
+    log(f"modal check at the most compressed state: {negative} eigenvalue(s) of the elastic tangent below zero "
+        f"(inertia); lowest deforming mode omega^2 = {lowest['omega_squared']:.5g} ({lowest['kind']} n = "
+        f"{lowest['degree']}): {'UNSTABLE' if unstable else 'stable'}")
+    return {"negative_eigenvalues": negative, "unstable": unstable, "lowest_omega_squared": lowest["omega_squared"],
+            "lowest_kind": lowest["kind"], "lowest_degree": lowest["degree"], "modes": modes}
+
+
+def amplitude_plot(directory: Path, t: np.ndarray, degrees: dict[int, np.ndarray], spread: np.ndarray,
+                   report: dict) -> list[str]:
+    """nonspherical.png: the degree amplitudes and the RMS spread of the inner face against time (log scale)."""
+    from workbench.plots import _save, plt
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    ax.semilogy(t, spread, color="k", lw=2, label="RMS spread (all degrees)")
+    for n, a in degrees.items():
+        if a.max() > ROUND_OFF:
+            seeded = n == report.get("seeded_degree")
+            ax.semilogy(t, a, lw=2.5 if seeded else 1, color=plt.cm.viridis(n / len(degrees)),
+                        label=f"n = {n}" + (" (seeded)" if seeded else ""))
+    if report["flag_time"] is not None:
+        ax.axvline(report["flag_time"], color="tab:red", ls="--", lw=1, label="buckling flagged")
+    ax.axhline(report["flag_threshold"], color="tab:red", ls=":", lw=0.8)
+    ax.set_xlabel("t / gamma")
+    ax.set_ylabel("degree amplitude of (r - R) / R_I, inner face")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    return [_save(fig, directory / "nonspherical.png")]
