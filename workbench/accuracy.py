@@ -87,8 +87,8 @@ LADDERS: dict[str, Ladder] = {
     "collapse": Ladder(
         "collapse_time", "collapse time t/gamma", ("radial_1d", "collapse_time"),
         "the independent 1D nonlinear radial dynamics (Verlet on 1D elements, same energy)",
-        (Family("h, rho_inf 1.0, 100 steps/period", "h", _levels(H, (0.3, 0.08), **P2_CURVED, **{STEPS: 100, "study.rho_inf": 1.0})),
-         Family("time step, rho_inf 0.9, h 0.15", "dt", _levels(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 0.9})),
+        (Family("time step, rho_inf 0.9, h 0.15", "dt", _levels(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 0.9})),
+         Family("h, rho_inf 1.0, 100 steps/period", "h", _levels(H, (0.3, 0.08), **P2_CURVED, **{STEPS: 100, "study.rho_inf": 1.0})),
          Family("time step, rho_inf 1.0, h 0.15", "dt", _levels(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 1.0}))),
         ("study.end_periods=0.4",),
         "every level stops at 0.4 linear periods, after the collapse (0.26 periods): the collapse time is the same, "
