@@ -155,6 +155,20 @@ def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
     return dolfinx.io.VTKFile(comm, path, mode)
 
 
+def interpolation_matrix(coarse, fine) -> PETSc.Mat:
+    """The matrix interpolating ``coarse``-space coefficients into ``fine`` (same mesh), rows in fine's layout."""
+    P = dolfinx.cpp.fem.petsc.interpolation_matrix(coarse._cpp_object, fine._cpp_object)
+    P.assemble()
+    return P
+
+
+def dirichlet_global_rows(space, bcs) -> np.ndarray:
+    """Global (unrolled) row numbers of the owned dofs of ``space`` that the ``bcs`` constrain."""
+    first = space.dofmap.index_map.local_range[0] * space.dofmap.index_map_bs
+    rows = [dofs[:ghost] for dofs, ghost in (bc.dof_indices() for bc in bcs)]
+    return (np.concatenate(rows) if rows else np.zeros(0, dtype=np.int32)).astype(PETSc.IntType) + first
+
+
 def global_size(space) -> int:
     return space.dofmap.index_map.size_global * space.dofmap.index_map_bs
 

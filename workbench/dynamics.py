@@ -195,7 +195,7 @@ class Elastodynamics:
         if self.coupling:
             configure_low_rank_ksp(ksp, s.newton.linear_solver)
         else:
-            s.newton.linear_solver.configure(ksp)
+            s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs)
         return ts
 
     def _sync(self, U: PETSc.Vec, V: PETSc.Vec, A: PETSc.Vec) -> None:

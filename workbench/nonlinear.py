@@ -33,17 +33,27 @@ _FACTOR_PREFIXES = (f"workbench_lu_{n}_" for n in itertools.count())
 
 @dataclass(frozen=True)
 class LinearSolver:
-    """A linear solver choice: direct (MUMPS, SuperLU_dist) or GMRES with GAMG."""
+    """A linear solver choice: direct (MUMPS, SuperLU_dist), GMRES with GAMG, or FGMRES with a p-multigrid.
+
+    ``gmres-pmg`` (for meshes too large for a direct solve): FGMRES on the
+    P2 system, preconditioned by a two-level multigrid, P2 -> P1 on the same
+    mesh (interpolation of P1 into P2, zero at the Dirichlet dofs; Galerkin
+    coarse operator P^T A P) with two SSOR sweeps on the P2 level and the P1
+    level solved by MUMPS (the vertex DOFs: about a sixth). Measured in
+    ``benchmarks/scaling.py``.
+    """
 
     name: str = "mumps"
     rtol: float = 1e-10  # for the iterative choice only
     ordering: str = "amf"  # MUMPS only: a key of MUMPS_ORDERINGS (scene key solver.mumps_ordering)
+    max_iterations: int = 500  # gmres-pmg only: FGMRES iterations per linear solve
 
     @property
     def needs_near_nullspace(self) -> bool:
         return self.name == "gmres-gamg"
 
-    def configure(self, ksp: PETSc.KSP) -> None:
+    def configure(self, ksp: PETSc.KSP, space=None, bcs=()) -> None:
+        """Set up ``ksp``; ``space`` (the displacement space) and its ``bcs`` are needed by gmres-pmg only."""
         pc = ksp.getPC()
         if self.name in ("mumps", "superlu_dist"):
             ksp.setType("preonly")
@@ -64,8 +74,51 @@ class LinearSolver:
             ksp.setTolerances(rtol=self.rtol, max_it=2000)
             ksp.setGMRESRestart(200)
             pc.setType("gamg")
+        elif self.name == "gmres-pmg":
+            if space is None:
+                raise ValueError("gmres-pmg needs the displacement space to build its P1 level")
+            self._configure_pmg(ksp, space, bcs)
         else:
             raise ValueError(f"unknown linear solver {self.name!r}")
+
+    def _configure_pmg(self, ksp: PETSc.KSP, space, bcs) -> None:
+        ksp.setType("fgmres")  # right preconditioning: the tolerance is on the true residual
+        ksp.setTolerances(rtol=self.rtol, atol=0.0, max_it=self.max_iterations)
+        ksp.setGMRESRestart(_PMG_RESTART)
+        pc = ksp.getPC()
+        pc.setType("mg")
+        pc.setMGLevels(2)
+        pc.setMGInterpolation(1, p1_interpolation(space, bcs))
+        smoother = pc.getMGSmoother(1)
+        smoother.setType("richardson")
+        smoother.getPC().setType("sor")  # symmetric SOR on each rank's block
+        smoother.setTolerances(max_it=2)
+        smoother.setNormType(PETSc.KSP.NormType.NONE)
+        coarse = pc.getMGCoarseSolve()
+        coarse.setType("preonly")
+        coarse.getPC().setType("lu")
+        coarse.getPC().setFactorSolverType("mumps")
+        # petsc4py 3.18 has no PCMGSetGalerkin, and the coarse factor exists only at the first setup (after the
+        # Galerkin product), so both go through the options database under this KSP's prefix (see mumps above).
+        options, prefix = PETSc.Options(), ksp.getOptionsPrefix() or ""
+        options.setValue(f"{prefix}pc_mg_galerkin", "both")
+        options.setValue(f"{prefix}mg_coarse_mat_mumps_icntl_7", MUMPS_ORDERINGS[self.ordering])
+        options.setValue(f"{prefix}mg_coarse_mat_mumps_icntl_24", 1)
+        pc.setFromOptions()
+
+
+#: gmres-pmg: FGMRES restart length (it keeps 2 x 50 vectors of the P2 size).
+_PMG_RESTART = 50
+
+
+def p1_interpolation(space, bcs) -> PETSc.Mat:
+    """Interpolation of the P1 vector space on ``space``'s mesh into ``space``, zero rows at the ``bcs`` dofs.
+
+    With the rows zero, every coarse correction keeps the Dirichlet values.
+    """
+    P = compat.interpolation_matrix(compat.vector_space(space.mesh, 1), space)
+    P.zeroRows(compat.dirichlet_global_rows(space, bcs), diag=0.0)
+    return P
 
 
 @dataclass(frozen=True)
@@ -142,7 +195,7 @@ class NewtonSolver:
         else:
             self.snes.setJacobian(self._assemble_jacobian, self._A)
             self.snes.setFromOptions()
-            settings.linear_solver.configure(self.snes.getKSP())
+            settings.linear_solver.configure(self.snes.getKSP(), u.function_space, bcs)
         if settings.linear_solver.needs_near_nullspace:
             self._A.setNearNullSpace(rigid_body_modes(u.function_space, self._b))
 

@@ -317,7 +317,9 @@ FIELDS: tuple[Field, ...] = (
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
            doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up (`workbench.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
-    _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg"), "", "mumps", doc="linear solver of each Newton step (direct LU, or GMRES with GAMG)"),
+    _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg", "gmres-pmg"), "", "mumps",
+           doc="linear solver of each Newton step: direct LU, GMRES with GAMG, or FGMRES with a P2 -> P1 multigrid "
+               "whose P1 level MUMPS solves (gmres-pmg, for meshes too large for LU)"),
     _field("solver.mumps_ordering", ("amd", "amf", "pord", "qamd", "auto"), "", "amf",
            doc="MUMPS fill-reducing ordering (ICNTL(7)); Debian's MUMPS has no METIS or SCOTCH; PORD needs 15 % fewer flops than AMF on the headline shell at h = 0.05 R_I but was not faster in two measured runs (benchmarks/inflation.py)"),
     _field("solver.line_search", ("basic", "bt", "l2"), "", "basic",
