@@ -20,6 +20,7 @@ Every number printed is measured in this run.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import platform
@@ -479,7 +480,7 @@ def blas_note(loaded_in_child: list[str]) -> list[str]:
             value = f"update-alternatives unavailable ({error})"
         lines.append(f"update-alternatives {name}: Value: {value}")
     import numpy
-    from petsc4py import PETSc  # noqa: F401  (loads libpetsc and its BLAS/LAPACK)
+    importlib.import_module("petsc4py.PETSc")  # loads libpetsc and its BLAS/LAPACK
 
     lines.append(f"numpy {numpy.__version__} from {Path(numpy.__file__).parent}")
     for lib in ("numpy", "petsc"):
