@@ -342,7 +342,7 @@ def main_parent(args) -> int:
     records, skip = [], set()
     for cfg in configs:
         if cfg["solver"] in skip and cfg["ranks"] == 1:
-            records.append({**cfg, "status": "skipped", "reason": "the previous size used over half the memory limit",
+            records.append({**cfg, "status": "skipped", "reason": "at a smaller size this solver failed or used over half the memory limit",
                             "wall_s": 0.0, "peak_tree_mib_polled": 0.0, "load_average_1min": [os.getloadavg()[0]] * 2})
             continue
         print(f"  {cfg['solver']} h = {cfg['mesh_size']} on {cfg['ranks']} rank(s) ...", end=" ", flush=True)
