@@ -58,8 +58,12 @@ def test_energy_is_conserved_with_rho_inf_one(tmp_path):
 
 
 def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
-    """A time step whose Newton solve cannot converge stops the run: reason, time, advice; no results."""
-    summary = run_in_process(tmp_path, ["study.refactor_every=1000", "solver.max_iterations=2", *SHORT], COLLAPSE)
+    """A time step whose Newton solve cannot converge stops the run: reason, time, advice; no results.
+
+    The load is small (p = 1e-4 mu in one step) so that the inflation converges within the two Newton
+    iterations allowed; at the headline load it needs cutbacks to steps of 0.6 %, 150 of them."""
+    summary = run_in_process(tmp_path, ["study.refactor_every=1000", "solver.max_iterations=2", "load.inner_pressure=2e3",
+                                        "study.load_steps=1", *SHORT], COLLAPSE)
     assert summary["converged"] is False and "results" not in summary
     assert "t = 0 (step 1)" in summary["failure"] and "SNES DIVERGED" in summary["failure"]
     assert "study.time_step" in summary["failure"]
