@@ -104,7 +104,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
     motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=reference_end)
     if motion:
-        log(f"1D nonlinear reference: collapse time {motion.collapse_time:.6g}"
+        reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
+        log(f"1D nonlinear reference: collapse time {reached}"
             + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     else:
         log(f"with {', '.join(scene.effects_active)}: the linear reference is the shell-gas-liquid breathing root "
