@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import gmsh
 import numpy as np
+import ufl
 from mpi4py import MPI
 
 from workbench import compat
+from workbench.failures import StudyFailure
 
 #: Physical group tags, by name. Facet groups and the single cell group.
 GROUPS: dict[str, int] = {
@@ -145,7 +147,28 @@ def distribute(comm: MPI.Comm, build, describe, sector: str, outer_ratio: float)
     finally:
         gmsh.finalize()
     report = comm.bcast(report, root=0)
-    return ShellMesh(mesh, cell_tags, facet_tags, report, sector, outer_ratio)
+    shell = ShellMesh(mesh, cell_tags, facet_tags, report, sector, outer_ratio)
+    if sector == "full":
+        check_closed_faces(shell)
+    return shell
+
+
+def check_closed_faces(shell: ShellMesh) -> None:
+    """Refuse a full-shell mesh whose inner or outer face does not close: int N ds must vanish on a closed face.
+
+    Measured: gmsh's full shell at h = 0.15 R_I (R_O/R_I = 1.02) gives |int N ds| = 0.013 on the inner face,
+    and a follower pressure on it pushes the shell sideways by 5.5e-3 R_I, a wrong answer without an error."""
+    ds = ufl.Measure("ds", domain=shell.mesh, subdomain_data=shell.facet_tags)
+    normal = ufl.FacetNormal(shell.mesh)
+    for name in ("inner", "outer"):
+        area = compat.assemble_scalar(compat.compile_form(1.0 * ds(GROUPS[name])), shell.mesh.comm)
+        net = math.sqrt(sum(compat.assemble_scalar(compat.compile_form(normal[i] * ds(GROUPS[name])), shell.mesh.comm) ** 2
+                            for i in range(3)))
+        if net > 1e-8 * area:
+            raise StudyFailure(
+                f"the full-shell mesh's {name} face does not close: its normals integrate to {net:.3g} (0 on a closed "
+                f"face, area {area:.4g}), so a pressure on it would push the shell sideways (min cell quality "
+                f"{shell.report.min_quality:.3g}); change geometry.mesh_size slightly (now {shell.report.mesh_size:.4g} R_I)")
 
 
 def _build_occ_shell(outer_ratio: float, sector: str) -> None:

@@ -143,3 +143,13 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
     assert summaries[2]["dofs"] == summaries[1]["dofs"]
     for key, value in summaries[1]["results"].items():
         assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
+
+
+def test_full_shell_mesh_whose_face_does_not_close_is_refused(tmp_path):
+    """gmsh's full shell at h = 0.15 R_I has an inner face whose normals integrate to 0.013, not 0.
+
+    A follower pressure on it pushed the shell sideways by 5.5e-3 R_I and the run reported a wrong answer
+    without an error; the mesh is now refused before any solve, with the remedy."""
+    summary = run_in_process(tmp_path, ["geometry.sector=full", "geometry.mesh_size=1.5e-7"])
+    assert summary["converged"] is False and "results" not in summary
+    assert "inner face does not close" in summary["failure"] and "geometry.mesh_size" in summary["failure"]
