@@ -98,11 +98,11 @@ def run_baseline(cfg: dict) -> dict:
     from forms import FormContext, residual
     from forms.loads import FollowerPressure
     from forms.material import NeoHookean
-    from workbench import compat
-    from workbench.discretisation import discretise
-    from workbench.quantities import Measures
+    from workbench.fem import compat
+    from workbench.fem.discretisation import discretise
+    from workbench.fem.measures import Measures
     from workbench.references import radial
-    from workbench.scene import load_scene
+    from workbench.core.scene import load_scene
     from workbench.studies import inflation
 
     record = {**cfg, "status": "ok", "reason": "", "ranks": MPI.COMM_WORLD.size,
@@ -303,7 +303,7 @@ def write_results(records: list[dict], total: float, complete: bool) -> tuple[li
     """The table, ratios and BLAS note, written to results/benchmarks/ (after every configuration, so a run cut
     short keeps what it measured; ``complete`` says whether the ladder finished)."""
     import dolfinx
-    from workbench.outputs import to_json, write_atomic
+    from workbench.core.outputs import to_json, write_atomic
 
     rows, lines = table_rows(records), summary(records)
     blas = bench.blas_note(next((r.get("loaded_blas") for r in records if r.get("loaded_blas")), []))

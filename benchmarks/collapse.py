@@ -18,13 +18,13 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from workbench.dynamics import DynamicsSettings, Elastodynamics
-from workbench.nonlinear import Timings
-from workbench.outputs import Log
-from workbench.quantities import Measures
+from workbench.solvers.dynamics import DynamicsSettings, Elastodynamics
+from workbench.solvers.newton import Timings
+from workbench.core.outputs import Log
+from workbench.fem.measures import Measures
 from workbench.references import breathing
-from workbench.scene import load_scene
-from workbench.signals import oscillation_metrics
+from workbench.core.scene import load_scene
+from workbench.post.timeseries import oscillation_metrics
 from workbench.studies import inflation
 
 REFACTOR_EVERY = (1, 5, 10, 20)

@@ -25,8 +25,8 @@ SCENE = REPO / "runs" / "hard" / "incompressible_inflation.toml"
 
 def run(nu: float, formulation: str, directory: Path) -> dict:
     """One inflation run; its summary."""
-    from workbench.runner import run_scene
-    from workbench.scene import load_scene
+    from workbench.core.runner import run_scene
+    from workbench.core.scene import load_scene
     from workbench.studies import study_module
 
     scene = load_scene(SCENE, [f"material.poisson_ratio={nu}", f'solver.formulation="{formulation}"',

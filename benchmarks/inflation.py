@@ -123,7 +123,7 @@ def _scene_overrides(cfg: dict) -> list[str]:
 def _setup_automatic_quadrature(scene, comm, log):
     """As workbench.studies.inflation.setup, but the Newton residual has no quadrature metadata.
 
-    The displacement space, constraints, measures (workbench.quantities) and the
+    The displacement space, constraints, measures (workbench.fem.measures) and the
     det F > 0 check keep the scene's quadrature degree; only the residual (and
     so its Jacobian) is integrated with UFL/FFCx's estimated degree.
     """
@@ -131,9 +131,9 @@ def _setup_automatic_quadrature(scene, comm, log):
     from forms import FormContext, residual
     from forms.loads import FollowerPressure
     from forms.material import NeoHookean
-    from workbench import compat
-    from workbench.discretisation import discretise
-    from workbench.nonlinear import NewtonSolver, Timings
+    from workbench.fem import compat
+    from workbench.fem.discretisation import discretise
+    from workbench.solvers.newton import NewtonSolver, Timings
     from workbench.studies import inflation
 
     start = time.perf_counter()
@@ -254,7 +254,7 @@ class _IterationMonitor:
         return t.assemble_residual + t.assemble_jacobian
 
     def __call__(self, snes, iteration: int, norm: float) -> None:
-        from workbench.nonlinear import KSP_REASONS
+        from workbench.solvers.newton import KSP_REASONS
 
         now, assembly = time.perf_counter(), self._assembly()
         if iteration > 0 and self._last is not None:
@@ -312,11 +312,11 @@ def run_one(cfg: dict) -> dict:
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from workbench import compat
-    from workbench.outputs import Log
-    from workbench.quantities import Measures
+    from workbench.fem import compat
+    from workbench.core.outputs import Log
+    from workbench.fem.measures import Measures
     from workbench.references import radial
-    from workbench.scene import load_scene
+    from workbench.core.scene import load_scene
     from workbench.studies import inflation
 
     # Cold JIT: every form compiled through compat.compile_form goes to the fresh directory.
@@ -836,7 +836,7 @@ def main_parent(args) -> int:
     md += ["", "## Not run", ""] + [f"- {n}" for n in NOT_RUN]
     md += ["", "## BLAS", ""] + [f"- {line}" for line in blas]
     md += ["", "## Defaults chosen and why", "", defaults, ""]
-    from workbench.outputs import to_json, write_atomic
+    from workbench.core.outputs import to_json, write_atomic
     write_atomic(OUT_DIR / "inflation.md", "\n".join(md))
     write_atomic(OUT_DIR / "inflation.json", to_json({
         "scene": str(SCENE.relative_to(ROOT)), "versions": versions, "cores": os.cpu_count(),

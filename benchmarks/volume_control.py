@@ -20,8 +20,8 @@ import time
 
 from mpi4py import MPI
 
-from workbench.outputs import Log
-from workbench.scene import load_scene
+from workbench.core.outputs import Log
+from workbench.core.scene import load_scene
 from workbench.studies import inflation
 
 SCENE = "runs/limit_point.toml"

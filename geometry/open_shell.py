@@ -9,7 +9,7 @@ Theta = rim_angle is the group ``rim``.
 
 The shell is built as two conforming latitude bands split at Theta =
 support_angle, so the circle bounding the polar support patch of the inner
-face (``workbench/discretisation.py``) is made of mesh edges, and the north
+face (``workbench/fem/discretisation.py``) is made of mesh edges, and the north
 pole is a mesh vertex. The in-plane size is graded from h / rim_refinement
 on the rim to h at ``GRADING_DISTANCE`` from it. Gmsh's optimiser is run on
 more cells than by default (``OPTIMIZE_THRESHOLD``): a shell one element thick
@@ -26,7 +26,7 @@ import gmsh
 from mpi4py import MPI
 
 from geometry.shell import GROUPS, ShellMesh, default_mesh_size, mesh_model, name_groups
-from workbench.failures import StudyFailure
+from workbench.core.failures import StudyFailure
 
 SECTOR = "open-quarter"
 #: Distance (units of R_I) from the rim over which the element size grows back to h.

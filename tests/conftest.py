@@ -25,8 +25,8 @@ logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
 
 def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEADLINE) -> dict:
     """Run a scene through the same path as `workbench run`; return its summary."""
-    from workbench.runner import run_scene
-    from workbench.scene import load_scene
+    from workbench.core.runner import run_scene
+    from workbench.core.scene import load_scene
     from workbench.studies import study_module
 
     scene = load_scene(scene_file, ["output.plots=false", "output.fields=false", *overrides])

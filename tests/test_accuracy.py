@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO, command, run_in_process
-from workbench import accuracy, presets
-from workbench.scene import SceneError, load_scene, scene_from_dict
+from workbench.core import accuracy, presets
+from workbench.core.scene import SceneError, load_scene, scene_from_dict
 
 RUNS = REPO / "runs"
 DOCS = REPO / "docs" / "accuracy"

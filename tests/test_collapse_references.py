@@ -23,7 +23,7 @@ from workbench.references.breathing import (
     thickness_mode_frequencies,
 )
 from workbench.references.radial import nonlinear_inflation
-from workbench.references.radial_dynamics import discretise, radial_collapse, resolution_study, static_inflation
+from workbench.references.radial_dynamics import radial_grid, radial_collapse, resolution_study, static_inflation
 
 HEADLINE = dict(outer_ratio=1.02, nu=0.48)  # the thesis's collapse case
 
@@ -93,7 +93,7 @@ def test_discrete_static_state_matches_bvp(outer_ratio: float, nu: float) -> Non
     strong-form BVP shares only the constitutive law, so agreement checks the
     stresses, the tangent and the pressure term of the dynamics code.
     """
-    disc = discretise(outer_ratio, nu)
+    disc = radial_grid(outer_ratio, nu)
     u = static_inflation(0.01, disc)
     ref = nonlinear_inflation(0.01, outer_ratio, nu)
     assert abs(u[0] / ref.inner_displacement - 1.0) < 1e-8

@@ -14,7 +14,7 @@ import pytest
 
 from conftest import REPO, assert_finite_outputs, run_in_process
 from workbench.references.generalised_alpha import discrete_mode
-from workbench.signals import damped_oscillation_fit, zero_crossings
+from workbench.post.timeseries import damped_oscillation_fit, zero_crossings
 
 HARD = REPO / "runs" / "hard"
 
@@ -162,7 +162,7 @@ def test_full_shell_with_an_imperfection_buckles_and_is_flagged(tmp_path):
 
 def test_imperfection_keys_are_checked_before_meshing():
     """An odd-degree imperfection on an octant (not symmetric about z = 0) and one on the open shell are refused in one line."""
-    from workbench.scene import SceneError, load_scene
+    from workbench.core.scene import SceneError, load_scene
 
     with pytest.raises(SceneError, match=r"geometry.imperfection_degree: an odd degree \(5\)"):
         load_scene(REPO / "runs" / "collapse.toml", ["geometry.imperfection=0.01", "geometry.imperfection_degree=5"])

@@ -71,8 +71,8 @@ def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
 def test_auto_formulation_follows_nu(nu, expected):
     """solver.formulation = "auto" keeps the displacement form for the headline nu = 0.48 (its numbers must not
     change) and switches to the mixed form from nu = 0.495 up; an explicit choice wins."""
-    from workbench import mixed
-    from workbench.scene import load_scene
+    from workbench.solvers import mixed
+    from workbench.core.scene import load_scene
 
     scene = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}"])
     assert mixed.formulation(scene) == expected
@@ -156,9 +156,9 @@ def test_mixed_inertia_count_is_the_eigenvalue_count():
     eigenpairs nearest sigma/2 reach past sigma)."""
     from mpi4py import MPI
 
-    from workbench import mixed
-    from workbench.eigen import count_below, solve_eigenproblem
-    from workbench.scene import load_scene
+    from workbench.solvers import mixed
+    from workbench.solvers.eigen import count_below, solve_eigenproblem
+    from workbench.core.scene import load_scene
     from workbench.studies import inflation
 
     scene = load_scene(HARD / "incompressible_modes.toml", ["geometry.mesh_size=2.5e-7"])

@@ -8,10 +8,10 @@ import ufl
 from mpi4py import MPI
 
 from conftest import HEADLINE, command, run_in_process, summaries_serial_and_two_ranks
-from workbench import compat
-from workbench.outputs import Log
+from workbench.fem import compat
+from workbench.core.outputs import Log
 from workbench.references import radial
-from workbench.scene import load_scene
+from workbench.core.scene import load_scene
 from workbench.studies import inflation
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from conftest import REPO, assert_finite_outputs, command
 from workbench.references import breathing, radial, radial_dynamics
-from workbench.scene import load_scene
+from workbench.core.scene import load_scene
 
 SCENE = REPO / "runs" / "hard" / "large_collapse.toml"
 

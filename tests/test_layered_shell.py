@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from geometry.layered_shell import automatic_layers, build_layered_shell
 from geometry.shell import GROUPS
-from workbench import compat
+from workbench.fem import compat
 
 
 @pytest.mark.parametrize("layers", [1, 3])

@@ -12,10 +12,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
-from workbench import lc_shell
-from workbench.scene import SceneError, load_scene
+from workbench.reduced import lc_shell
+from workbench.core.scene import SceneError, load_scene
 from workbench.studies import check_scope, study_module
-from workbench.studies.rayleigh_plesset import integrate, shell_model
+from workbench.reduced.rayleigh_plesset import integrate, shell_model
 
 SCENE = REPO / "runs" / "lc_shell.toml"
 TRENDS = REPO / "runs" / "lc_trends.toml"
@@ -247,7 +247,7 @@ def test_trends_scene_writes_figures_4_3_to_4_7(tmp_path):
 def test_damped_cosine_fit_recovers_known_values():
     """The free-decay fit must recover the frequency and decay rate of an exact damped cosine sampled at
     uneven (adaptive-step-like) times to 1e-8, from a start guess made from the data alone."""
-    from workbench.signals import damped_oscillation_fit
+    from workbench.post.timeseries import damped_oscillation_fit
 
     t = np.sort(np.random.default_rng(1).uniform(0.0, 12.0, 3000))
     fit = damped_oscillation_fit(t, 1e-3 * np.exp(-0.3 * t) * np.cos(5.0 * t + 0.2))

@@ -1,4 +1,4 @@
-"""The scene's MUMPS ordering reaches MUMPS (workbench.nonlinear.LinearSolver)."""
+"""The scene's MUMPS ordering reaches MUMPS (workbench.solvers.newton.LinearSolver)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from workbench.nonlinear import MUMPS_ORDERINGS, LinearSolver
+from workbench.solvers.newton import MUMPS_ORDERINGS, LinearSolver
 
 
 def _laplacian(n: int) -> PETSc.Mat:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
-from workbench.modeshapes import HarmonicBasis, mirror_octant, real_harmonic
+from workbench.post.modeshapes import HarmonicBasis, mirror_octant, real_harmonic
 
 MODES = REPO / "runs" / "modes.toml"
 

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
 from workbench.references import radial
-from workbench.scene import load_scene
+from workbench.core.scene import load_scene
 from workbench.studies import open_angle
 
 TRACTION = REPO / "runs" / "open_angle.toml"

@@ -1,4 +1,4 @@
-"""The large-mesh linear solver, gmres-pmg (workbench.nonlinear.LinearSolver): FGMRES + P2 -> P1 multigrid."""
+"""The large-mesh linear solver, gmres-pmg (workbench.solvers.newton.LinearSolver): FGMRES + P2 -> P1 multigrid."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from petsc4py import PETSc
 
 from conftest import HEADLINE, summaries_serial_and_two_ranks
 from forms import residual
-from workbench import compat
-from workbench.nonlinear import MUMPS_ORDERINGS, LinearSolver, NewtonSettings, NewtonSolver, Timings, p1_interpolation
-from workbench.quantities import Measures
-from workbench.scene import load_scene
+from workbench.fem import compat
+from workbench.solvers.newton import MUMPS_ORDERINGS, LinearSolver, NewtonSettings, NewtonSolver, Timings, p1_interpolation
+from workbench.fem.measures import Measures
+from workbench.core.scene import load_scene
 from workbench.studies import inflation
 
 #: The headline inflation on a coarse mesh (h = 0.15 R_I, one load step): a few thousand DOFs, seconds per run.

@@ -1,4 +1,4 @@
-"""Tests of the scene-file schema, loader and validator (workbench.scene)."""
+"""Tests of the scene-file schema, loader and validator (workbench.core.scene)."""
 
 import copy
 import pickle
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from workbench.scene import (
+from workbench.core.scene import (
     DERIVED,
     EFFECTS,
     FIELDS,

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from conftest import MPI_ENV, REPO, WORKBENCH, command
-from workbench.sweep import read_csv
+from workbench.core.sweep import read_csv
 
 #: A thick shell on a coarse mesh, so each modes case takes a few seconds; case 2 fails on purpose
 #: (one Newton iteration allowed for its prestress), so it must be recorded without stopping the others.
@@ -105,7 +105,7 @@ def test_a_bad_case_is_refused_before_any_case_runs(tmp_path):
 
 def test_sweep_poisson_cases_are_the_acceptance_values():
     """runs/sweep_poisson.toml sweeps the modes study over nu = 0.3, 0.4, 0.45, 0.48, 0.49 (the issue's list)."""
-    from workbench.sweep import load_sweep
+    from workbench.core.sweep import load_sweep
 
     sweep = load_sweep(REPO / "runs" / "sweep_poisson.toml")
     assert [case.scene.material.poisson_ratio for case in sweep.cases] == [0.3, 0.4, 0.45, 0.48, 0.49]
@@ -120,7 +120,7 @@ def test_trend_sweeps_pair_each_collapse_with_a_stress_free_modes_case(name):
     pressure cannot prestress the modes case (which would lower its
     breathing frequency by 17 % and make the comparison meaningless).
     """
-    from workbench.sweep import load_sweep
+    from workbench.core.sweep import load_sweep
 
     sweep = load_sweep(REPO / "runs" / f"{name}.toml")
     collapse = [case.scene for case in sweep.cases if case.scene.study.type == "collapse"]

@@ -1,3 +1,3 @@
-from workbench.cli import main
+from workbench.core.cli import main
 
 raise SystemExit(main())

@@ -147,7 +147,7 @@ def _gll_nodes(degree: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Discretisation:
+class RadialGrid:
     """Lagrange P_degree elements on [1, Y_O] with the quadrature operators of the energy.
 
     nodes: the global nodes (Y); Yq, wq: quadrature points and weights;
@@ -204,7 +204,7 @@ class Discretisation:
         return 0.5 * np.sum(v * (self.M @ v), axis=0)
 
 
-def discretise(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS, degree: int = DEFAULT_DEGREE) -> Discretisation:
+def radial_grid(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS, degree: int = DEFAULT_DEGREE) -> RadialGrid:
     """Build the P_degree Lagrange discretisation of [1, Y_O] with `elements` equal elements."""
     beta = beta_from_poisson(nu)
     if not outer_ratio > 1.0:
@@ -237,17 +237,17 @@ def discretise(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS, 
         nodes[cols] = 0.5 * (a + b) + half * xi
     nodes[0], nodes[-1] = 1.0, outer_ratio
     M = Nq.T @ ((wq * Yq**2)[:, None] * Nq)
-    return Discretisation(outer_ratio, beta, elements, degree, nodes, Yq, wq, Nq, Dq, M)
+    return RadialGrid(outer_ratio, beta, elements, degree, nodes, Yq, wq, Nq, Dq, M)
 
 
-def discrete_frequencies(disc: Discretisation, u: np.ndarray | None = None) -> np.ndarray:
+def discrete_frequencies(disc: RadialGrid, u: np.ndarray | None = None) -> np.ndarray:
     """Angular frequencies sqrt(eig(K(u), M)) of the linearisation about u (default the stress-free state)."""
     K = disc.stiffness(np.zeros(disc.ndof) if u is None else u)
     lam = eigh(K, disc.M, eigvals_only=True)
     return np.sqrt(np.maximum(lam, 0.0))
 
 
-def _newton(p_hat: float, disc: Discretisation, u: np.ndarray, max_iter: int) -> np.ndarray | None:
+def _newton(p_hat: float, disc: RadialGrid, u: np.ndarray, max_iter: int) -> np.ndarray | None:
     """Plain Newton on f(u) = p_hat (1 + u_1)^2 e_1 from u; None if it does not converge."""
     u = u.copy()
     for _ in range(max_iter):
@@ -265,7 +265,7 @@ def _newton(p_hat: float, disc: Discretisation, u: np.ndarray, max_iter: int) ->
     return None
 
 
-def static_inflation(p_hat: float, disc: Discretisation, max_iter: int = 30) -> np.ndarray:
+def static_inflation(p_hat: float, disc: RadialGrid, max_iter: int = 30) -> np.ndarray:
     """Discrete equilibrium f(u) = p_hat (1 + u_1)^2 e_1 (follower pressure), nodal u = y - Y.
 
     Newton's method from u = 0, stopped when the update is below 1e-14 |u|
@@ -332,7 +332,7 @@ class RadialMotion:
     runtime: float = field(default=0.0)
 
 
-def _energy_step(disc: Discretisation, u0: np.ndarray, energy_tol: float) -> float:
+def _energy_step(disc: RadialGrid, u0: np.ndarray, energy_tol: float) -> float:
     """The Verlet step whose predicted relative energy oscillation, released from u0, is energy_tol.
 
     For a linear mode omega velocity Verlet conserves 1/2 v^2 + 1/2 omega^2
@@ -399,7 +399,7 @@ def radial_collapse(
     if not 0.0 < cfl < 1.0:
         raise ValueError(f"cfl must lie in (0, 1) (Verlet is stable for omega dt < 2), got {cfl}")
     start = time.perf_counter()
-    disc = discretise(outer_ratio, nu, elements, degree)
+    disc = radial_grid(outer_ratio, nu, elements, degree)
     u = static_inflation(p_hat, disc)
     if end_time is None:
         end_time = 1.5 * 2.0 * math.pi / breathing_frequency(outer_ratio, nu)

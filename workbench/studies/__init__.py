@@ -7,7 +7,7 @@ of summary.json), ``MODELS``, the ``material.model`` values it can solve, and
 simulates; a scene declaring any other is refused. ``SECTORS``, if defined,
 lists the ``geometry.sector`` values it meshes (default: the closed shells);
 ``MIXED = True`` says it solves the mixed displacement-pressure form
-(``workbench.mixed``) that ``solver.formulation`` may resolve to near nu = 1/2.
+(``workbench.solvers.mixed``) that ``solver.formulation`` may resolve to near nu = 1/2.
 """
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ import importlib
 from types import ModuleType
 
 from forms.context import term_names
-from workbench.mixed import refuse_unsupported
-from workbench.scene import CLOSED_SECTORS
+from workbench.solvers.mixed import refuse_unsupported
+from workbench.core.scene import CLOSED_SECTORS
 
 STUDIES = {"inflation": "workbench.studies.inflation", "collapse": "workbench.studies.collapse",
            "modes": "workbench.studies.modes", "buckling": "workbench.studies.buckling",
            "open-angle": "workbench.studies.open_angle", "rupture": "workbench.studies.rupture",
-           "rayleigh-plesset": "workbench.studies.rayleigh_plesset", "lc-trends": "workbench.studies.lc_trends"}
+           "rayleigh-plesset": "workbench.reduced.rayleigh_plesset", "lc-trends": "workbench.reduced.lc_trends"}
 
 
 def study_module(name: str) -> ModuleType:

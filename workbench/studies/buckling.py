@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import time
 
-from workbench import compat, plots
-from workbench.continuation import Step
-from workbench.eigen import EigenError, solve_eigenproblem
-from workbench.modeshapes import ModeClassifier
-from workbench.outputs import RunOutput
+from workbench.fem import compat
+from workbench.post import plots
+from workbench.solvers.continuation import Step
+from workbench.solvers.eigen import EigenError, solve_eigenproblem
+from workbench.post.modeshapes import ModeClassifier
+from workbench.core.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import inflation, study_summary
 from workbench.studies.modes import modal_forms
 

@@ -9,7 +9,7 @@ lowest root of det M(i omega) (2.154), and the nonlinear 1D radial
 elastodynamics of the same energy at the same load.
 
 With effects (gas, liquid, surface tension, ambient pressure, viscosity,
-ultrasound; workbench/effects.py) the shell oscillates about the rest state
+ultrasound; workbench/fem/effects.py) the shell oscillates about the rest state
 those effects hold it in, the collapse time is the first return to that
 state's radius, and the reference is the linear shell-gas-liquid breathing
 root (references/bubble.py; its imaginary part is the decay rate).
@@ -22,17 +22,18 @@ import math
 
 import numpy as np
 
-from workbench import compat, effects, nonspherical, plots
-from workbench.checkpoint import Checkpointing
-from workbench.dynamics import MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
-from workbench.fields import FieldWriter
-from workbench.outputs import RunOutput
-from workbench.quantities import Measures
+from workbench.fem import compat, effects
+from workbench.post import nonspherical, plots
+from workbench.solvers.checkpoint import Checkpointing
+from workbench.solvers.dynamics import MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
+from workbench.fem.fields import FieldWriter
+from workbench.core.outputs import RunOutput
+from workbench.fem.measures import Measures
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
-from workbench.signals import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
-from workbench.scene import Scene
+from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
+from workbench.core.scene import Scene
 from workbench.studies import inflation, study_summary
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
@@ -54,7 +55,7 @@ def validate(scene: Scene) -> None:
 
 
 def check_checkpoints(scene: Scene) -> None:
-    """Checkpoints restart exactly only with fixed steps and rho_inf >= 1e-3 (see workbench.dynamics)."""
+    """Checkpoints restart exactly only with fixed steps and rho_inf >= 1e-3 (see workbench.solvers.dynamics)."""
     if not scene.output.checkpoint_every:
         return
     if scene.study.time_adapt != "none":

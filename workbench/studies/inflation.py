@@ -19,17 +19,19 @@ from forms.material import NeoHookean
 from geometry.imperfection import perturb_mesh
 from geometry.layered_shell import LAYERED_MESH_SIZE, automatic_layers, build_layered_shell
 from geometry.shell import build_shell
-from workbench import compat, effects, mixed, plots
-from workbench.bordered import VolumeControlSolver
-from workbench.coupling import GlobalCoupling
-from workbench.continuation import Step, step_load
-from workbench.discretisation import Discretisation, discretise
-from workbench.fields import FieldWriter
-from workbench.nonlinear import LinearSolver, NewtonSettings, NewtonSolver, Timings
-from workbench.outputs import Log, RunOutput
-from workbench.quantities import Measures
+from workbench.fem import compat, effects
+from workbench.solvers import mixed
+from workbench.post import plots
+from workbench.solvers.volume_control import VolumeControlSolver
+from workbench.fem.coupling import GlobalCoupling
+from workbench.solvers.continuation import Step, step_load
+from workbench.fem.discretisation import Discretisation, discretise
+from workbench.fem.fields import FieldWriter
+from workbench.solvers.newton import LinearSolver, NewtonSettings, NewtonSolver, Timings
+from workbench.core.outputs import Log, RunOutput
+from workbench.fem.measures import Measures
 from workbench.references import radial
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import pressure_volume, study_summary
 
 RESULT_KEYS = ("inner_radial_displacement", "outer_radial_displacement")
@@ -77,13 +79,13 @@ class InflationProblem:
     timings: Timings
     mesh_seconds: float
     steps: list[Step] = field(default_factory=list)
-    effects: tuple = ()  # the scene's static effect terms (workbench.effects), built once
+    effects: tuple = ()  # the scene's static effect terms (workbench.fem.effects), built once
     coupling: GlobalCoupling | None = None  # the volume-coupled terms among them (gas)
     pressure_field: mixed.PressureField | None = None  # the pressure unknown of the mixed formulation, if chosen
 
     @property
     def formulation(self) -> str:
-        """``mixed`` (displacement and pressure, workbench.mixed) or ``displacement``."""
+        """``mixed`` (displacement and pressure, workbench.solvers.mixed) or ``displacement``."""
         return "mixed" if self.pressure_field else "displacement"
 
     def ramp(self, log: Log, on_step: Callable[[Step], None] = lambda step: None) -> list[Step]:

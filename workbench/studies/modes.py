@@ -23,15 +23,17 @@ import ufl
 
 from forms import residual
 from forms.inertia import Inertia
-from workbench import compat, effects, mixed, plots
-from workbench.coupling import GlobalCoupling
-from workbench.eigen import EigenError, count_below, solve_eigenproblem
-from workbench.fields import ModeWriter
-from workbench.modeshapes import ModeClassifier, group_modes
-from workbench.outputs import RunOutput
+from workbench.fem import compat, effects
+from workbench.solvers import mixed
+from workbench.post import plots
+from workbench.fem.coupling import GlobalCoupling
+from workbench.solvers.eigen import EigenError, count_below, solve_eigenproblem
+from workbench.fem.fields import ModeWriter
+from workbench.post.modeshapes import ModeClassifier, group_modes
+from workbench.core.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.references.bubble import breathing_frequency, thin_shell_frequency
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import inflation, study_summary
 
 BREATHING_RADIAL_PARTICIPATION = 0.9

@@ -22,7 +22,7 @@ a quarter is meshed (``geometry/open_shell.py``). Two rim loads:
   value (so the centre stays at the origin and theta(Theta) is meaningful),
   and its reaction is reported (~0).
 
-Loads are ramped by SNES Newton solves with cutback (``workbench/continuation.py``).
+Loads are ramped by SNES Newton solves with cutback (``workbench/solvers/continuation.py``).
 """
 
 from __future__ import annotations
@@ -40,14 +40,15 @@ from forms.loads import FollowerPressure
 from forms.material import NeoHookean
 from forms.rim import RimNominalTraction, RimTension
 from geometry.open_shell import build_open_shell
-from workbench import compat, plots
-from workbench.continuation import Step, step_load
-from workbench.discretisation import Discretisation, axial_support, discretise
-from workbench.meridian import COLUMNS, OpenShellFields, polar_angle
-from workbench.nonlinear import NewtonSolver, Timings
-from workbench.outputs import Log, RunOutput, write_atomic
+from workbench.fem import compat
+from workbench.post import plots
+from workbench.solvers.continuation import Step, step_load
+from workbench.fem.discretisation import Discretisation, axial_support, discretise
+from workbench.fem.open_shell_fields import COLUMNS, OpenShellFields, polar_angle
+from workbench.solvers.newton import NewtonSolver, Timings
+from workbench.core.outputs import Log, RunOutput, write_atomic
 from workbench.references import open_linear, radial
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import inflation, study_summary
 
 MODELS = ("neo-hookean",)

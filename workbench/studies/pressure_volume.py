@@ -3,7 +3,7 @@
 ``study.control = "volume"``: the cavity's inner stretch s = (V/V_0)^(1/3)
 is stepped from 1 to ``study.target_stretch`` in ``study.load_steps`` equal
 steps (cut back on failure), the inner pressure solved with the shell
-(workbench.bordered). The limit point, the largest pressure of the trace, is
+(workbench.solvers.volume_control). The limit point, the largest pressure of the trace, is
 then refined by successive parabolic interpolation of p(s): a parabola
 through the best three states, a solve at its vertex, until the vertex moves
 less than ``_STRETCH_TOL``. Reference: the 1D equilibrium at the same
@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from workbench import plots
-from workbench.continuation import Step, step_load
-from workbench.failures import StudyFailure
-from workbench.outputs import RunOutput
-from workbench.quantities import Measures
+from workbench.post import plots
+from workbench.solvers.continuation import Step, step_load
+from workbench.core.failures import StudyFailure
+from workbench.core.outputs import RunOutput
+from workbench.fem.measures import Measures
 from workbench.references import radial
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import study_summary
 
 #: The refinement stops when the parabola's vertex moves less than this in stretch (p then to ~1e-12 relative).

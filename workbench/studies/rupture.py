@@ -6,7 +6,7 @@ at rest. At t = 0 the rim load is removed, and the inner pressure too unless
 ``study.release_pressure = false``; a declared support stays, the static
 gauge of a self-equilibrated shell is dropped (inertia fixes the translation),
 and the shell moves by rho_0 u_tt = Div P, integrated by TSALPHA2
-(``workbench/dynamics.py``). The energy K + W - W_p is conserved by the
+(``workbench/solvers/dynamics.py``). The energy K + W - W_p is conserved by the
 continuum, W_p the work of a kept pressure (its power -p int u_t . n da, n out of the shell,
 integrated by the trapezoid rule, exact to the step's order); with
 rho_inf = 1 generalised-alpha conserves it to the time step's accuracy,
@@ -21,13 +21,14 @@ import ufl
 
 from forms.loads import FollowerPressure
 from forms.volume import current_normal
-from workbench import compat, plots
-from workbench.checkpoint import Checkpointing
-from workbench.dynamics import Elastodynamics, StepState
-from workbench.outputs import RunOutput
-from workbench.meridian import OpenShellFields
+from workbench.fem import compat
+from workbench.post import plots
+from workbench.solvers.checkpoint import Checkpointing
+from workbench.solvers.dynamics import Elastodynamics, StepState
+from workbench.core.outputs import RunOutput
+from workbench.fem.open_shell_fields import OpenShellFields
 from workbench.references import breathing
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 from workbench.studies import collapse, open_angle, study_summary
 
 MODELS = ("neo-hookean",)

@@ -20,8 +20,8 @@ from petsc4py import PETSc
 from forms import residual
 from forms.incompressible import MixedNeoHookean
 from forms.inertia import Inertia
-from workbench import compat
-from workbench.nonlinear import NewtonSettings, NewtonSolver, QuadratureMin, SolveReport, Timings, newton_snes
+from workbench.fem import compat
+from workbench.solvers.newton import NewtonSettings, NewtonSolver, QuadratureMin, SolveReport, Timings, newton_snes
 
 #: auto: the mixed form from this Poisson ratio up (beta >= 49.5); README "Near-incompressible shells".
 MIXED_FROM_POISSON = 0.495
@@ -99,7 +99,7 @@ def block_derivatives(forms: list, fields: list) -> list:
 class MixedNewtonSolver(NewtonSolver):
     """SNES Newton on the block system of (u, s); a failed solve leaves s where it started.
 
-    The caller (workbench.continuation.step_load) restores u to the last
+    The caller (workbench.solvers.continuation.step_load) restores u to the last
     converged state after a failure, so a retried step starts from a converged
     (u, s) pair.
     """

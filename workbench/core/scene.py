@@ -313,7 +313,7 @@ FIELDS: tuple[Field, ...] = (
     _field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     _field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     _field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
-           doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up (`workbench.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
+           doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up (`workbench.solvers.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
     _field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg", "gmres-pmg"), "", "mumps",
            doc="linear solver of each Newton step: direct LU, GMRES with GAMG, or FGMRES with a P2 -> P1 multigrid "
                "whose P1 level MUMPS solves (gmres-pmg, for meshes too large for LU)"),
@@ -325,7 +325,7 @@ FIELDS: tuple[Field, ...] = (
     _field("solver.atol", float, "1", 1e-11, gt(0), doc="absolute tolerance on the nondimensional residual norm"),
     _field("solver.max_iterations", int, "1", 25, ge(1), doc="Newton iterations allowed per load step"),
     _field("solver.accuracy", ("", "draft", "standard", "fine"), "", "",
-           doc="accuracy preset (inflation, collapse, modes): sets the mesh size, element degree, geometric order (and for collapse steps per period, rho_inf) from measured ladders (`workbench.presets`, README \"What accuracy costs\"); a command-line override wins over the file (`--accuracy` over the file's resolution keys, `--set key` over the file's preset), and a resolution key that differs from the preset in the same place is an error; `\"\"`: none"),
+           doc="accuracy preset (inflation, collapse, modes): sets the mesh size, element degree, geometric order (and for collapse steps per period, rho_inf) from measured ladders (`workbench.core.presets`, README \"What accuracy costs\"); a command-line override wins over the file (`--accuracy` over the file's resolution keys, `--set key` over the file's preset), and a resolution key that differs from the preset in the same place is an error; `\"\"`: none"),
     _field("solver.refactor_every", int, "1", 1, ge(1), le(1000),
            doc="static solves: reuse one Jacobian and its LU factorisation for this many Newton iterations, across load steps (modified Newton, same tolerances); 1: a new one every iteration"),
     _field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
@@ -619,7 +619,7 @@ def _apply_preset(raw: dict[str, Any], source: str, origins: dict[str, str]) -> 
     name = raw.get("solver", {}).get("accuracy", "")
     if not name or not isinstance(name, str) or name not in _BY_KEY["solver.accuracy"].kind:
         return raw  # none, or invalid: _resolve names the field
-    from workbench.presets import preset_settings
+    from workbench.core.presets import preset_settings
 
     study = raw.get("study", {}).get("type")
     origin = f" (from override {origins['solver.accuracy']!r})" if "solver.accuracy" in origins else ""

@@ -14,9 +14,9 @@ import numpy as np
 import ufl
 
 from forms.material import NeoHookean
-from workbench import compat
-from workbench.discretisation import Discretisation
-from workbench.fields import FieldWriter
+from workbench.fem import compat
+from workbench.fem.discretisation import Discretisation
+from workbench.fem.fields import FieldWriter
 
 #: Column names of the meridian table, in order.
 COLUMNS = ("R", "Theta", "r", "theta", "tau_rr", "tau_thth", "tau_phph", "tau_rth")

@@ -26,9 +26,9 @@ import numpy as np
 from mpi4py import MPI
 from scipy.spatial import cKDTree
 
-from workbench.dynamics import DynamicsState, Elastodynamics
-from workbench.failures import Interrupted, StudyFailure
-from workbench.outputs import to_json, write_atomic
+from workbench.solvers.dynamics import DynamicsState, Elastodynamics
+from workbench.core.failures import Interrupted, StudyFailure
+from workbench.core.outputs import to_json, write_atomic
 
 DIRECTORY = "checkpoint"
 LATEST = "latest.json"

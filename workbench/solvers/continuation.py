@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from workbench.failures import StudyFailure
-from workbench.nonlinear import NewtonSolver, SolveReport
+from workbench.core.failures import StudyFailure
+from workbench.solvers.newton import NewtonSolver, SolveReport
 
 
 class LoadSteppingError(StudyFailure):

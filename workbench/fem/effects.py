@@ -21,9 +21,9 @@ from forms.loads import FollowerPressure
 from forms.surface_tension import SurfaceTension
 from forms.volume import enclosed_volume
 from forms.viscosity import ShellViscosity
-from workbench import compat
+from workbench.fem import compat
 from workbench.references.bubble import BubbleShell
-from workbench.scene import Scene
+from workbench.core.scene import Scene
 
 
 def gas_pressure(scene: Scene) -> float:

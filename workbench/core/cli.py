@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from workbench.scene import SceneError, load_scene
+from workbench.core.scene import SceneError, load_scene
 from workbench.studies import check_scope, study_module
 
 
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "sweep":
         return _sweep(args, comm, say)
     if args.command == "study":
-        from workbench.accuracy import study_accuracy_command
+        from workbench.core.accuracy import study_accuracy_command
 
         return study_accuracy_command(args, comm, say)
     if args.accuracy is not None:
@@ -76,11 +76,11 @@ def main(argv: list[str] | None = None) -> int:
         effects = ", ".join(scene.effects_active) or "none"
         say(f"{args.scene}: ok ({scene.study.type}; {derived}; effects: {effects})")
         return 0
-    from workbench.runner import run_scene
+    from workbench.core.runner import run_scene
 
     directory = args.out or scene.output_dir
     if args.resume:
-        from workbench.checkpoint import check_resumable
+        from workbench.solvers.checkpoint import check_resumable
 
         try:
             if not getattr(study, "CHECKPOINTS", False):
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _sweep(args: argparse.Namespace, comm, say) -> int:
     """``workbench sweep``: validate every case (exit 2 on bad input), then run the missing ones."""
-    from workbench.sweep import SweepError, load_sweep, run_sweep
+    from workbench.core.sweep import SweepError, load_sweep, run_sweep
 
     try:
         sweep = load_sweep(args.sweep)

@@ -3,7 +3,7 @@
 The radial displacement w = |x| - |X| (units of R_I) of the inner face is
 fitted by least squares, at the inner-face nodes, with the real spherical
 harmonics Y_nm up to degree ``MAX_DEGREE`` (an octant's field is first
-mirrored to the whole sphere, as in workbench.modeshapes). The amplitude of
+mirrored to the whole sphere, as in workbench.post.modeshapes). The amplitude of
 degree n is the RMS over the sphere of its part, A_n = sqrt(sum_m c_nm^2 / 4 pi)
 (orthonormal Y_nm), so sum over n >= 1 of A_n^2 is the square of the inner
 face's RMS spread (to the degrees beyond MAX_DEGREE). n = 1 is a translation
@@ -14,7 +14,7 @@ run is then flagged when the non-spherical RMS exceeds ``FLAG_FRACTION`` of
 the initial displacement, and the values read after that time are not
 reported as the spherical answer. The modal check takes the most compressed
 state and counts the negative eigenvalues of K phi = omega^2 M phi, K the
-tangent stiffness of the elastic energy there (workbench.eigen), with the
+tangent stiffness of the elastic energy there (workbench.solvers.eigen), with the
 lowest modes classified by shape (rigid rotations of a stressed free shell
 have a small negative curvature of their own and are left out: torsional n = 1).
 """
@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
-from workbench import compat
-from workbench.discretisation import Discretisation
-from workbench.eigen import count_below, solve_eigenproblem
-from workbench.modeshapes import ModeClassifier, mirror_octant, real_harmonic
+from workbench.fem import compat
+from workbench.fem.discretisation import Discretisation
+from workbench.solvers.eigen import count_below, solve_eigenproblem
+from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmonic
 
 MAX_DEGREE = 16
 #: Non-spherical RMS of the inner face, as a fraction of the initial inner displacement, that flags buckling.
@@ -163,7 +163,7 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
 def amplitude_plot(directory: Path, t: np.ndarray, degrees: dict[int, np.ndarray], spread: np.ndarray,
                    report: dict) -> list[str]:
     """nonspherical.png: the degree amplitudes and the RMS spread of the inner face against time (log scale)."""
-    from workbench.plots import _save, plt
+    from workbench.post.plots import _save, plt
 
     fig, ax = plt.subplots(figsize=(9, 5))
     ax.semilogy(t, spread, color="k", lw=2, label="RMS spread (all degrees)")

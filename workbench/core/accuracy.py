@@ -29,9 +29,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from workbench.outputs import to_json, write_atomic
-from workbench.presets import choose_presets, effective_settings, resolution_overrides
-from workbench.sweep import case_status
+from workbench.core.outputs import to_json, write_atomic
+from workbench.core.presets import choose_presets, effective_settings, resolution_overrides
+from workbench.core.sweep import case_status
 
 # Every level: no fields or plots (their cost is not the solver's), no preset (the level sets the resolution).
 LEVEL_SETTINGS = ("output.fields=false", "output.plots=false", 'solver.accuracy=""')
@@ -351,7 +351,7 @@ def readme_region(studies: list[dict], images: dict[str, str]) -> str:
                   markdown_table(study), f"![{study['study']}: error against wall time]({images[study['study']]})", ""]
     lines += ["### Presets", "",
               "`workbench run SCENE --accuracy draft|standard|fine` (scene key `solver.accuracy`). Chosen from the "
-              "main (last) family of each ladder above (`workbench.presets`): standard is its cheapest level with at "
+              "main (last) family of each ladder above (`workbench.core.presets`): standard is its cheapest level with at "
               "most half the target error (inflation 0.1 %, collapse 0.5 %, modes 0.1 %), draft the cheapest within "
               "ten times the target, fine its most accurate level, none coarser than h = 0.15 R_I (on h = 0.3 the "
               "solve converges but writing the fields fails: DOLFINx's XDMF pull-back does not converge on those "
@@ -378,7 +378,7 @@ def write_readme(readme: Path, region: str) -> None:
 
 def study_accuracy_command(args, comm, say) -> int:
     """``workbench study accuracy``: validate every level of every scene (exit 2), then run the ladders."""
-    from workbench.scene import SceneError, load_scene
+    from workbench.core.scene import SceneError, load_scene
     from workbench.studies import check_scope, study_module
 
     if comm.size > 1:

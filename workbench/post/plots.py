@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from workbench.outputs import write_atomic  # noqa: E402
+from workbench.core.outputs import write_atomic  # noqa: E402
 from workbench.references import radial  # noqa: E402
 
 
@@ -169,7 +169,7 @@ def buckling_plot(directory: Path, scene, levels: list[dict], p_cr: float, p_zoe
 def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> list[str]:
     """theta - Theta, r - R and the Cauchy stresses along the meridian y = 0 against Theta (thesis ch. 3).
 
-    ``table`` has the columns of ``workbench.meridian.COLUMNS``; nodes are coloured by
+    ``table`` has the columns of ``workbench.fem.open_shell_fields.COLUMNS``; nodes are coloured by
     their depth in the shell. ``full_shell`` (a RadialState or None) adds the 1D
     inflation's inner and outer values, which a self-equilibrated shell must reproduce.
     """

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import ufl
 
-from workbench import compat
-from workbench.discretisation import Discretisation
+from workbench.fem import compat
+from workbench.fem.discretisation import Discretisation
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from forms.volume import unit_pressure_load
-from workbench import compat
+from workbench.fem import compat
 
 # GMRES on (sparse + rank k) preconditioned by LU(sparse) converges in k + 1 iterations in exact
 # arithmetic; the tolerance makes the linear solve as exact as the direct one it replaces.

@@ -19,8 +19,8 @@ import ufl
 from mpi4py import MPI
 
 from forms.material import NeoHookean
-from workbench import compat
-from workbench.discretisation import Discretisation
+from workbench.fem import compat
+from workbench.fem.discretisation import Discretisation
 
 
 class FieldWriter:

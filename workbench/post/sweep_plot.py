@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from workbench.plots import _save, plt
+from workbench.post.plots import _save, plt
 
 
 def sweep_plot(directory: Path, spec: dict, rows: list[dict]) -> str:

@@ -44,8 +44,8 @@ from types import ModuleType
 
 from mpi4py import MPI
 
-from workbench.outputs import to_json, write_atomic
-from workbench.scene import Scene, SceneError, load_scene
+from workbench.core.outputs import to_json, write_atomic
+from workbench.core.scene import Scene, SceneError, load_scene
 from workbench.studies import check_scope, study_module
 
 INTERRUPTED = 3  # run_scene's status after SIGTERM
@@ -213,7 +213,7 @@ def _resumable(case: Case, directory: Path) -> bool:
     """Whether an unfinished case left a checkpoint of the same scene to continue from (killed or SIGTERM)."""
     if not getattr(case.study, "CHECKPOINTS", False):
         return False
-    from workbench.checkpoint import check_resumable
+    from workbench.solvers.checkpoint import check_resumable
 
     try:
         check_resumable(directory, case.scene.to_toml())
@@ -239,7 +239,7 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
     Returns 0 when every case converged, 1 otherwise (the failures are in sweep.csv with their reasons).
     ``say`` prints (called on rank 0 only).
     """
-    from workbench.runner import run_scene
+    from workbench.core.runner import run_scene
 
     start = time.perf_counter()
     out = Path(out)
@@ -281,7 +281,7 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
         write_atomic(out / "sweep.csv", rows_to_csv(rows, sweep.keys))
         files = []
         if sweep.plot is not None:
-            from workbench.sweep_plot import sweep_plot
+            from workbench.post.sweep_plot import sweep_plot
 
             files.append(sweep_plot(out, sweep.plot, rows))
         write_atomic(out / "sweep.json", to_json({

@@ -25,7 +25,7 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
-from workbench import compat
+from workbench.fem import compat
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
 

@@ -30,8 +30,8 @@ import ufl
 from petsc4py import PETSc
 
 from forms.volume import enclosed_volume, unit_pressure_load
-from workbench import compat
-from workbench.nonlinear import NewtonSettings, QuadratureMin, SolveReport, Timings, newton_snes, run_snes
+from workbench.fem import compat
+from workbench.solvers.newton import NewtonSettings, QuadratureMin, SolveReport, Timings, newton_snes, run_snes
 
 
 class VolumeControlSolver:

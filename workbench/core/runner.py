@@ -8,11 +8,11 @@ from types import ModuleType
 
 from mpi4py import MPI
 
-from workbench.failures import Interrupted, StudyFailure
-from workbench.outputs import RunOutput, provenance
-from workbench.presets import run_accuracy
-from workbench.reference_check import reference_check, warning
-from workbench.scene import Scene
+from workbench.core.failures import Interrupted, StudyFailure
+from workbench.core.outputs import RunOutput, provenance
+from workbench.core.presets import run_accuracy
+from workbench.core.reference_check import reference_check, warning
+from workbench.core.scene import Scene
 
 
 def scene_numbers(scene: Scene) -> dict:

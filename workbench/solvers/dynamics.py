@@ -38,11 +38,11 @@ from petsc4py import PETSc
 
 from forms import residual
 from forms.inertia import Inertia
-from workbench import compat
-from workbench.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
-from workbench.discretisation import Discretisation
-from workbench.failures import StudyFailure
-from workbench.nonlinear import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
+from workbench.fem import compat
+from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
+from workbench.fem.discretisation import Discretisation
+from workbench.core.failures import StudyFailure
+from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
 
 TS_REASONS = {getattr(PETSc.TS.ConvergedReason, n): n for n in dir(PETSc.TS.ConvergedReason) if n.isupper()}
 
@@ -129,7 +129,7 @@ class Elastodynamics:
                  rate_terms: Callable[[object, object], tuple] | None = None):
         """``rate_terms(velocity, acceleration)`` builds the terms that need u_t or u_tt (liquid, viscosity).
 
-        Volume-coupled terms among them (gas, liquid; workbench.coupling) are
+        Volume-coupled terms among them (gas, liquid; workbench.fem.coupling) are
         updated before each residual and add their rank-one parts to the
         Jacobian, solved by GMRES on the LU of the sparse part."""
         self.disc = disc

@@ -1,6 +1,6 @@
 """Rayleigh-Plesset study of the liquid-crystal shell (thesis ch. 4, Fig 4.2).
 
-No mesh: the model is the ODE (4.44) for R_1(t) (``workbench.lc_shell``),
+No mesh: the model is the ODE (4.44) for R_1(t) (``workbench.reduced.lc_shell``),
 integrated by an adaptive Rosenbrock-W scheme (PETSc TSROSW, L-stable, with
 the exact Jacobian) in scaled variables R_1/R_o1 and t omega_0. Two runs:
 
@@ -24,12 +24,12 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
-from workbench import lc_plots, lc_shell
-from workbench.dynamics import TS_REASONS
-from workbench.failures import StudyFailure
-from workbench.outputs import RunOutput
-from workbench.scene import Scene
-from workbench.signals import damped_oscillation_fit
+from workbench.reduced import lc_plots, lc_shell
+from workbench.solvers.dynamics import TS_REASONS
+from workbench.core.failures import StudyFailure
+from workbench.core.outputs import RunOutput
+from workbench.core.scene import Scene
+from workbench.post.timeseries import damped_oscillation_fit
 
 MODELS = ("liquid-crystal",)
 EFFECTS = ("ambient", "gas", "liquid", "surface_tension", "ultrasound")

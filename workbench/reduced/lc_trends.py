@@ -18,10 +18,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from workbench import lc_plots, lc_shell
-from workbench.outputs import RunOutput
-from workbench.scene import Scene
-from workbench.studies.rayleigh_plesset import require_environment, shell_model
+from workbench.reduced import lc_plots, lc_shell
+from workbench.core.outputs import RunOutput
+from workbench.core.scene import Scene
+from workbench.reduced.rayleigh_plesset import require_environment, shell_model
 
 MODELS = ("liquid-crystal",)
 EFFECTS = ("ambient", "gas", "liquid", "surface_tension")

@@ -23,7 +23,7 @@ no thinner shell, no larger load, no effects); the tests check that it
 bounds the true error there and on a thicker, more compressible shell and a
 smaller load, within the band stated in ``tests/test_accuracy.py``.
 
-No DOLFINx and no ``workbench.scene`` import here: the scene loader applies
+No DOLFINx and no ``workbench.core.scene`` import here: the scene loader applies
 the presets.
 """
 
@@ -171,7 +171,7 @@ def run_accuracy(scene, summary: dict) -> dict:
     elif entry is not None:
         out.update({"error_estimate": ESTIMATE_FACTOR * entry["error"], "measured_on": MEASURED_ON[study],
                     "estimate_source": f"{ESTIMATE_FACTOR:g} x the error measured at {entry['label']} "
-                                       f"on {MEASURED_ON[study]} (workbench.presets)"})
+                                       f"on {MEASURED_ON[study]} (workbench.core.presets)"})
     else:
         out["estimate_source"] = ("no measured level at this resolution; run `workbench study accuracy` on the scene"
                                   if study in PRESETS else f"no accuracy ladder for study {study!r}")

@@ -14,8 +14,8 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from workbench.coupling import LowRankOperator
-from workbench.failures import StudyFailure
+from workbench.fem.coupling import LowRankOperator
+from workbench.core.failures import StudyFailure
 
 
 def _direct(ksp: PETSc.KSP, factorisation: str) -> PETSc.PC:
@@ -54,7 +54,7 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     """The ``count`` eigenpairs with omega^2 nearest ``target`` (> 0), sorted by omega^2.
 
     ``low_rank_K``/``low_rank_M``: (c, b) pairs of rank-one parts c b b^T of the
-    stiffness and mass (gas, liquid added mass; workbench.coupling). With any,
+    stiffness and mass (gas, liquid added mass; workbench.fem.coupling). With any,
     the operators are shell matrices and each shift-invert solve is GMRES
     preconditioned by the LU factorisation of the sparse K - sigma M.
     """

@@ -26,7 +26,7 @@ from mpi4py import MPI
 
 from forms import FormContext
 from geometry.shell import GROUPS, ShellMesh
-from workbench import compat
+from workbench.fem import compat
 
 _AXIS = {"symmetry_x": 0, "symmetry_y": 1, "symmetry_z": 2}
 #: (point on the inner face, constrained components), the 3-2-1 support.

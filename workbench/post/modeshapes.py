@@ -17,8 +17,8 @@ import numpy as np
 import ufl
 from scipy.special import sph_harm
 
-from workbench import compat
-from workbench.discretisation import Discretisation
+from workbench.fem import compat
+from workbench.fem.discretisation import Discretisation
 
 MAX_DEGREE = 16
 _FD_STEP = 1e-5

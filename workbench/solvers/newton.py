@@ -16,8 +16,8 @@ import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from workbench import compat
-from workbench.coupling import LowRankOperator, configure_low_rank_ksp
+from workbench.fem import compat
+from workbench.fem.coupling import LowRankOperator, configure_low_rank_ksp
 
 
 def _reason_names(enum) -> dict[int, str]:
@@ -163,7 +163,7 @@ class Timings:
 class NewtonSolver:
     """SNES Newton with line search for residual(u) = 0 under homogeneous Dirichlet bcs.
 
-    ``coupling`` (a workbench.coupling.GlobalCoupling) holds volume-coupled
+    ``coupling`` (a workbench.fem.coupling.GlobalCoupling) holds volume-coupled
     terms: their pressures are updated before every residual, and their
     rank-one Jacobian parts make the operator a shell matrix solved by GMRES
     preconditioned with the direct solve of the sparse part.
