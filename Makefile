@@ -61,7 +61,7 @@ accuracy-readme: setup
 
 # Regenerate the README's "Scene reference" (its last section) from the schema.
 readme: setup
-	$(PY) -c "import pathlib, workbench.core.scene as s; p = pathlib.Path('README.md'); t = p.read_text(); \
+	$(PY) -c "import pathlib, workbench.core.scene_docs as s; p = pathlib.Path('README.md'); t = p.read_text(); \
 	p.write_text(t[:t.index('## Scene reference')] + s.reference_markdown())"
 
 clean:

@@ -78,6 +78,6 @@ def test_rerun_moves_the_previous_run_aside(tmp_path):
 
 def test_readme_carries_the_scene_reference():
     """The README's Scene reference is generated from the schema, so it cannot drift from it."""
-    from workbench.core.scene import reference_markdown
+    from workbench.core.scene_docs import reference_markdown
 
     assert reference_markdown().strip() in (REPO / "README.md").read_text()

@@ -1,4 +1,4 @@
-"""Tests of the scene-file schema, loader and validator (workbench.core.scene)."""
+"""Tests of the scene-file schema, loader and validator (workbench.core.scene, .schema, .scene_docs)."""
 
 import copy
 import pickle
@@ -7,17 +7,9 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from workbench.core.scene import (
-    DERIVED,
-    EFFECTS,
-    FIELDS,
-    SECTIONS,
-    Bound,
-    SceneError,
-    load_scene,
-    reference_markdown,
-    scene_from_dict,
-)
+from workbench.core.scene import DERIVED, EFFECTS, SceneError, load_scene, scene_from_dict, schema
+from workbench.core.scene_docs import reference_markdown
+from workbench.core.schema import Bound
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -67,7 +59,7 @@ def test_defaults_filled(tmp_path):
     assert scene.output.fields is True and scene.output_dir == Path("results/my-case")
     resolved = scene.to_dict()
     values = {f"{s}.{k}": v for s, table in resolved.items() for k, v in table.items()}  # what `when` conditions read
-    expected = {f.key for f in FIELDS if f.section not in EFFECTS and f.applies(values)}
+    expected = {f.key for f in schema().fields if f.section not in EFFECTS and f.applies(values)}
     assert expected == {f"{s}.{k}" for s, table in resolved.items() for k in table}
 
 
@@ -193,10 +185,11 @@ def test_headline_scene_file():
 
 def test_schema_consistent():
     """Every row names a known section, and cross-field bounds refer to earlier rows (checked first)."""
-    keys = [f.key for f in FIELDS]
+    fields = schema().fields
+    keys = [f.key for f in fields]
     assert len(keys) == len(set(keys))
-    for i, field in enumerate(FIELDS):
-        assert field.section in SECTIONS and field.name.isidentifier() and field.doc
+    for i, field in enumerate(fields):
+        assert field.section in schema().sections and field.name.isidentifier() and field.doc
         for check in field.checks:
             if isinstance(check, Bound) and isinstance(check.ref, str):
                 assert check.ref in keys[:i]
@@ -207,7 +200,7 @@ def test_reference_covers_schema():
     text = reference_markdown()
     assert text.startswith("## Scene reference")
     assert "SI base units" in text and "never assumed" in text
-    for field in FIELDS:
+    for field in schema().fields:
         assert f"| `{field.key}` |" in text
     for key, _, _ in DERIVED:
         assert f"| `{key}` |" in text
@@ -255,11 +248,11 @@ def test_key_of_another_model_is_refused():
 
 def test_study_refuses_undeclared_scope():
     """A 3D study refuses an effect it does not simulate rather than ignore it."""
-    from workbench.studies import check_scope, study_module
+    from workbench.studies import registry
 
     scene = scene_from_dict(copy.deepcopy(VALID) | {"liquid": {"density": 1000.0}})
     with pytest.raises(ValueError, match=r"\[liquid\]: study 'inflation' does not simulate"):
-        check_scope(scene, study_module("inflation"))
+        registry.check_scope(scene, registry.study("inflation"))
 
 
 def test_gas_needs_a_closed_cavity():
