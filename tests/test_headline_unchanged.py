@@ -1,0 +1,98 @@
+"""The headline scenes' summaries are the numbers the workbench gave before its package was restructured.
+
+Regression values, not evidence of correctness: tests/data/headline_before_restructure.json holds, per
+scene, every leaf of ``results``, ``reference`` and ``error`` of the summaries written by the commit before
+the restructure (19b04f8). The independent checks of those numbers (1D and linear references, exact
+sphere modes) live in the other tests. Each scene runs serially through the command line, without plots
+or fields (they do not change a number: checked on 19b04f8 itself).
+
+Regenerate the file from a directory of summaries, ``<dir>/<scene>/summary.json``:
+
+    .venv/bin/python tests/test_headline_unchanged.py DIR
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).resolve().parent / "data" / "headline_before_restructure.json"
+SECTIONS = ("results", "reference", "error")
+SCENES = ("inflation", "collapse", "modes", "lc_shell", "open_angle_equilibrated", "bubble_in_liquid")
+RELATIVE = 1e-9
+ABSOLUTE = 1e-15  # below this, a difference is round-off of a quantity that is zero
+
+
+def leaves(summary: dict) -> dict[str, object]:
+    """Every leaf under ``results``, ``reference`` and ``error``, keyed by its dotted path (list items by index)."""
+    out: dict[str, object] = {}
+
+    def walk(path: str, value) -> None:
+        if isinstance(value, dict):
+            for key, item in value.items():
+                walk(f"{path}.{key}", item)
+        elif isinstance(value, list):
+            for index, item in enumerate(value):
+                walk(f"{path}.{index}", item)
+        else:
+            out[path] = value
+
+    for section in SECTIONS:
+        walk(section, summary.get(section, {}))
+    return out
+
+
+def mismatches(expected: dict[str, object], actual: dict[str, object]) -> list[str]:
+    """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero), anything else not equal."""
+    found = [f"{key}: missing" for key in expected if key not in actual]
+    found += [f"{key}: new leaf {actual[key]!r}" for key in actual if key not in expected]
+    for key, want in expected.items():
+        if key not in actual:
+            continue
+        got = actual[key]
+        numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
+        if numbers:
+            if not math.isclose(got, want, rel_tol=RELATIVE, abs_tol=ABSOLUTE):
+                found.append(f"{key}: {got!r}, before {want!r} (relative {abs(got - want) / max(abs(want), 1e-300):.1e})")
+        elif got != want:
+            found.append(f"{key}: {got!r}, before {want!r}")
+    return found
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("name", SCENES)
+def test_headline_summary_unchanged(tmp_path, name):
+    """Every leaf equals the value before the restructure to 1e-9 relative (1e-15 absolute near zero)."""
+    from conftest import REPO, command
+
+    expected = json.loads(DATA.read_text())["scenes"][name]
+    out = tmp_path / name
+    result = command(["run", str(REPO / "runs" / f"{name}.toml"), "--out", str(out), "--quiet",
+                      "--set", "output.plots=false", "--set", "output.fields=false"])
+    assert result.returncode == 0, result.stderr[-2000:]
+    actual = leaves(json.loads((out / "summary.json").read_text()))
+    problems = mismatches(expected, actual)
+    assert not problems, f"runs/{name}.toml differs from 19b04f8:\n" + "\n".join(problems)
+
+
+def write_data(directory: Path) -> None:
+    """Write DATA from ``directory/<scene>/summary.json`` for every scene in SCENES."""
+    data = {
+        "note": ("Regression values: the results, reference and error leaves of the summaries written by commit "
+                 "19b04f8 (the last commit before the package restructure) for runs/<scene>.toml, serial; numbers "
+                 "are compared to 1e-9 relative (1e-15 absolute), flags, names and nulls exactly. They "
+                 "show that the restructure changed no number; the independent checks of these numbers live in "
+                 "the other tests."),
+        "commit": "19b04f8",
+        "scenes": {name: leaves(json.loads((directory / name / "summary.json").read_text())) for name in SCENES},
+    }
+    DATA.parent.mkdir(parents=True, exist_ok=True)
+    DATA.write_text(json.dumps(data, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    write_data(Path(sys.argv[1]))
