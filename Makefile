@@ -1,7 +1,7 @@
 # Set-up and entry points. `make setup` is idempotent: it installs the Debian
 # packages the workbench needs when they are missing (as root; otherwise it
 # prints the apt-get command to run), makes .venv from the system interpreter
-# with --system-site-packages, and installs the project with its test extras.
+# with --system-site-packages, and installs the project with its test extras (pytest from Debian, ruff from PyPI).
 
 SYSTEM_PYTHON := /usr/bin/python3
 VENV := .venv
@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run test test-hard bench bench-baseline readme accuracy-readme clean
+.PHONY: setup debs run lint test test-hard bench bench-baseline readme accuracy-readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -34,11 +34,15 @@ debs:
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
-	$(PY) -m pip install -q --no-build-isolation --no-deps -e '.[test]'
+	$(PY) -m pip install -q --no-build-isolation -e '.[test]'
 	touch $@
 
 run: setup
 	$(VENV)/bin/workbench run $(SCENE)
+
+# ruff (pinned in pyproject.toml's test extras, configured in its [tool.ruff]) over the whole tree.
+lint: setup
+	$(VENV)/bin/ruff check .
 
 # The default suite leaves out the hard cases (runs/hard/) and the accuracy ladders; CI runs both.
 test: setup
