@@ -21,9 +21,12 @@ from petsc4py import PETSc
 
 DOLFINX_VERSION = dolfinx.__version__
 
+#: How long (s) a process waits for another process's compile of the same form, element or
+#: expression: FFCx's default, 10 s, is shorter than one compile on a loaded machine.
+JIT_WAIT = {"timeout": 300}
 #: FFCx options used for every form; -O2 roughly halves JIT time against -O3
 #: at no measurable cost in assembly for these kernels.
-JIT_OPTIONS = {"cffi_extra_compile_args": ["-O2"], "cffi_libraries": ["m"]}
+JIT_OPTIONS = {"cffi_extra_compile_args": ["-O2"], "cffi_libraries": ["m"], **JIT_WAIT}
 
 
 def gmsh_model_to_mesh(model, comm: MPI.Comm, rank: int):
@@ -33,11 +36,12 @@ def gmsh_model_to_mesh(model, comm: MPI.Comm, rank: int):
 
 def vector_space(mesh, degree: int):
     """Continuous Lagrange vector space of the given degree."""
-    return dolfinx.fem.VectorFunctionSpace(mesh, ("Lagrange", degree))
+    element = ufl.VectorElement("Lagrange", mesh.ufl_cell(), degree)
+    return dolfinx.fem.FunctionSpace(mesh, element, jit_params=dict(JIT_WAIT))
 
 
 def scalar_space(mesh, family: str, degree: int):
-    return dolfinx.fem.FunctionSpace(mesh, (family, degree))
+    return dolfinx.fem.FunctionSpace(mesh, (family, degree), jit_params=dict(JIT_WAIT))
 
 
 def compile_form(expr: ufl.Form):
@@ -47,12 +51,12 @@ def compile_form(expr: ufl.Form):
 
 def interpolation_expression(expr, space) -> dolfinx.fem.Expression:
     """An expression to interpolate into ``space`` (at its interpolation points)."""
-    return dolfinx.fem.Expression(expr, space.element.interpolation_points())
+    return dolfinx.fem.Expression(expr, space.element.interpolation_points(), jit_params=dict(JIT_WAIT))
 
 
 def quadrature_expression(expr, points: np.ndarray) -> dolfinx.fem.Expression:
     """An expression evaluated at given reference points of every cell."""
-    return dolfinx.fem.Expression(expr, points)
+    return dolfinx.fem.Expression(expr, points, jit_params=dict(JIT_WAIT))
 
 
 def assemble_scalar(form, comm: MPI.Comm) -> float:
