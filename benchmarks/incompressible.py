@@ -27,11 +27,11 @@ def run(nu: float, formulation: str, directory: Path) -> dict:
     """One inflation run; its summary."""
     from workbench.core.runner import run_scene
     from workbench.core.scene import load_scene
-    from workbench.studies import study_module
+    from workbench.studies import registry
 
     scene = load_scene(SCENE, [f"material.poisson_ratio={nu}", f'solver.formulation="{formulation}"',
                                "output.fields=false", "output.plots=false"])
-    study = study_module(scene.study.type)
+    study = registry.study(scene.study.type)
     study.validate(scene)
     run_scene(scene, study, directory, MPI.COMM_WORLD, quiet=True, argv=["benchmark"])
     return json.loads((directory / "summary.json").read_text())

@@ -27,10 +27,10 @@ def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEAD
     """Run a scene through the same path as `workbench run`; return its summary."""
     from workbench.core.runner import run_scene
     from workbench.core.scene import load_scene
-    from workbench.studies import study_module
+    from workbench.studies import registry
 
     scene = load_scene(scene_file, ["output.plots=false", "output.fields=false", *overrides])
-    study = study_module(scene.study.type)
+    study = registry.study(scene.study.type)
     study.validate(scene)
     out = tmp_path / "out"
     run_scene(scene, study, out, MPI.COMM_WORLD, quiet=True, argv=["pytest"])

@@ -12,10 +12,15 @@ import pytest
 
 from conftest import REPO, command, run_in_process
 from workbench.core import accuracy, presets
+from workbench.core.ladder import Family, Ladder
 from workbench.core.scene import SceneError, load_scene, scene_from_dict
+from workbench.studies import registry
 
 RUNS = REPO / "runs"
 DOCS = REPO / "docs" / "accuracy"
+#: The studies with a committed ladder (and so presets); those with a target error.
+WITH_PRESETS = presets.with_presets()
+WITH_TARGET = [s.name for s in registry.STUDIES if s.target_error is not None]
 
 
 # ---------------------------------------------------------------- bad input
@@ -91,10 +96,10 @@ def test_richardson_recovers_a_known_limit_and_order():
 def test_judge_without_a_reference_extrapolates_and_says_so():
     """With no reference in the summaries the errors are against Richardson of the main (last) family, and
     the observed orders and the Pareto front follow from them."""
-    family = accuracy.Family("synthetic", "h", ({}, {}, {}))
+    family = Family("synthetic", "h", ({}, {}, {}))
     records = [{"converged": True, "mesh_size": h, "time_step": None, "wall_time_s": 1 / h ** 2,
                 "summary": {"results": {"q": 2 + h ** 2}, "reference": {}}} for h in (0.4, 0.2, 0.1)]
-    ladder = accuracy.Ladder("q", "q", ("exact", "q"), "none", (family,))
+    ladder = Ladder("q", "q", ("exact", "q"), "none", (family,))
     reference = accuracy.judge(ladder, [(family, records)])
     assert reference["kind"] == "richardson" and abs(reference["value"] - 2) < 1e-12
     assert [round(r["order"], 9) if r["order"] else None for r in records] == [None, 2.0, 2.0]
@@ -104,19 +109,38 @@ def test_judge_without_a_reference_extrapolates_and_says_so():
 
 # ---------------------------------------------------------------- the presets' table
 
-@pytest.mark.parametrize("study", sorted(presets.PRESETS))
-def test_presets_are_the_measured_ladder_levels(study):
-    """Each preset's settings, error, cost are those of a level of docs/accuracy/<study>.json (written by the
-    ladder), chosen by its rule; the standard preset's error is inside half the target, so the acceptance holds."""
+def test_presets_are_those_of_the_committed_ladders():
+    """A study has presets exactly when docs/accuracy/<study>.json exists: the three with a ladder and a target."""
+    assert WITH_PRESETS == ("inflation", "collapse", "modes")
+    assert {s.name for s in registry.STUDIES if s.ladder is not None} == set(WITH_PRESETS) == set(WITH_TARGET)
+    assert {path.stem for path in DOCS.glob("*.json")} == set(WITH_PRESETS)
+    with pytest.raises(ValueError, match=r"no measured presets for study 'buckling' \(only 'inflation', 'collapse', 'modes'\)"):
+        presets.preset_settings("buckling", "draft")
+
+
+@pytest.mark.parametrize("study", WITH_PRESETS)
+def test_presets_are_read_from_the_measured_ladder(study):
+    """Each preset's settings are those docs/accuracy/<study>.json (written by the ladder) chose among its
+    levels; its shell is the headline scene's; the standard preset's error is inside half the target, so the
+    acceptance holds; a run at the scene's own resolution gets 2x the error of that measured level."""
     measured = json.loads((DOCS / f"{study}.json").read_text())
-    chosen = measured["presets"]
-    for name, entry in presets.PRESETS[study].items():
-        assert entry["settings"] == chosen[name]["settings"], name
-        assert math.isclose(entry["error"], chosen[name]["error"], rel_tol=1e-9), name
-        assert math.isclose(entry["wall_time_s"], chosen[name]["wall_time_s"], rel_tol=1e-9), name
-        assert entry["dofs"] == chosen[name]["dofs"], name
-    assert presets.PRESETS[study]["standard"]["error"] <= 0.5 * presets.TARGETS[study]
+    levels = {level["label"]: level for level in measured["levels"]}
+    for name, entry in measured["presets"].items():
+        assert presets.preset_settings(study, name) == entry["settings"], name
+        level = levels[entry["label"]]
+        assert (level["settings"], level["error"], level["dofs"]) == (entry["settings"], entry["error"], entry["dofs"])
+    assert measured["presets"]["standard"]["error"] <= 0.5 * registry.study(study).target_error
     assert len(measured["levels"]) >= 4
+    scene = load_scene(REPO / measured["source"], list(accuracy.LEVEL_SETTINGS))
+    assert measured["study"] == scene.study.type == study
+    assert measured["shell"] == presets.measured_shell(scene)
+    block = presets.run_accuracy(scene, {"wall_time_s": 1.0, "dofs": 10})
+    default = measured["presets"].get("default")
+    if default is None:
+        assert block["error_estimate"] is None and "no measured level" in block["estimate_source"]
+    else:
+        assert block["error_estimate"] == presets.ESTIMATE_FACTOR * default["error"]
+        assert block["measured_on"] == measured["source"] and default["label"] in block["estimate_source"]
 
 
 def test_summary_states_preset_estimate_and_cost(tmp_path):
@@ -165,16 +189,16 @@ def test_study_accuracy_ladder(tmp_path, study):
 
 
 @pytest.mark.ladder
-@pytest.mark.parametrize("study", sorted(presets.TARGETS))
+@pytest.mark.parametrize("study", sorted(WITH_TARGET))
 def test_standard_preset_meets_its_target_and_its_estimate_brackets_the_error(tmp_path, study):
     """Acceptance: the headline scene at the standard preset is within its target (inflation and breathing
     frequency 0.1 %, collapse time 0.5 %) against the independent reference, and the summary's error estimate
     bounds the true error: 1 <= estimate / true <= 3 (2x the error measured on this scene by the ladder)."""
     scene = RUNS / f"{study}.toml"
     summary = run_in_process(tmp_path, ["solver.accuracy='standard'"], scene)
-    name, key = accuracy.LADDERS[study].reference
+    name, key = registry.study(study).ladder.reference
     true = summary["error"][name][key]
-    assert true < presets.TARGETS[study]
+    assert true < registry.study(study).target_error
     block = summary["accuracy"]
     assert block["preset"] == "standard"
     assert 1.0 <= block["error_estimate"] / true <= 3.0
@@ -195,7 +219,7 @@ def test_standard_estimate_brackets_the_error_on_other_shells(tmp_path, study, s
     (not thinner, no larger load), within 1 <= estimate / true <= 20; a thinner shell gets no estimate."""
     scene = RUNS / f"{study}.toml"
     summary = run_in_process(tmp_path, ["solver.accuracy='standard'", *sets], scene)
-    name, key = accuracy.LADDERS[study].reference
+    name, key = registry.study(study).ladder.reference
     true = summary["error"][name][key]
     assert 1.0 <= summary["accuracy"]["error_estimate"] / true <= 20.0, (true, summary["accuracy"])
 

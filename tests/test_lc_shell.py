@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
 from workbench.reduced import lc_shell
 from workbench.core.scene import SceneError, load_scene
-from workbench.studies import check_scope, study_module
+from workbench.studies import registry
 from workbench.reduced.rayleigh_plesset import integrate, shell_model
 
 SCENE = REPO / "runs" / "lc_shell.toml"
@@ -186,8 +186,8 @@ def test_bad_parameters_are_refused_naming_the_key(sets, key):
     constant, no restoring pressure, an overdamped shell: a one-line error naming the key, before any run."""
     with pytest.raises((SceneError, ValueError)) as error:
         scene = load_scene(SCENE, sets)
-        study = study_module(scene.study.type)
-        check_scope(scene, study)
+        study = registry.study(scene.study.type)
+        registry.check_scope(scene, study)
         study.validate(scene)
     assert key in str(error.value) and "\n" not in str(error.value)
 

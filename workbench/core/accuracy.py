@@ -1,6 +1,6 @@
 """``workbench study accuracy``: what accuracy costs, measured on a ladder of resolutions.
 
-A ladder (``LADDERS``, one per study) is a few families of resolution
+A ladder (``Study.ladder``, ``workbench.core.ladder``) is a few families of resolution
 choices (mesh size, element degree, geometric order, sector, time step,
 rho_inf); each level of a family runs the scene through ``workbench run`` in
 a fresh subprocess, so its peak resident memory (``os.wait4``'s ru_maxrss)
@@ -26,81 +26,15 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
+from workbench.core.ladder import Family, Ladder, level_label
 from workbench.core.outputs import to_json, write_atomic
-from workbench.core.presets import choose_presets, effective_settings, resolution_overrides
+from workbench.core.presets import choose_presets, effective_settings, measured_shell, resolution_overrides
 from workbench.core.sweep import case_status
 
 # Every level: no fields or plots (their cost is not the solver's), no preset (the level sets the resolution).
 LEVEL_SETTINGS = ("output.fields=false", "output.plots=false", 'solver.accuracy=""')
-
-
-@dataclass(frozen=True)
-class Family:
-    """Levels that vary one choice; ``size`` ("h" or "dt") is what the observed order is measured against."""
-
-    name: str
-    size: str
-    levels: tuple[dict, ...]  # resolution settings, dotted key -> value (geometry.mesh_size in units of R_I)
-
-
-@dataclass(frozen=True)
-class Ladder:
-    """The families of one study and the quantity they are judged by."""
-
-    quantity: str  # the summary's results key
-    label: str
-    reference: tuple[str, str]  # (summary reference name, key) of the exact or independent reference
-    reference_text: str
-    families: tuple[Family, ...]
-    settings: tuple[str, ...] = ()  # key=value overrides of every level (and why, in ``settings_text``)
-    settings_text: str = ""
-
-
-def _levels(key: str, values, **fixed) -> tuple[dict, ...]:
-    return tuple({**fixed, key: value} for value in values)
-
-
-H = "geometry.mesh_size"
-P2_CURVED = {"solver.element_degree": 2, "geometry.geometric_order": 2}
-P2_STRAIGHT = {"solver.element_degree": 2, "geometry.geometric_order": 1}
-P1_STRAIGHT = {"solver.element_degree": 1, "geometry.geometric_order": 1}
-STEPS = "study.steps_per_period"
-
-# The main family of each ladder comes last: its levels run from the coarsest to the finest.
-LADDERS: dict[str, Ladder] = {
-    "inflation": Ladder(
-        "inner_radial_displacement", "inner displacement (r - R)/R_I", ("radial_1d", "inner_radial_displacement"),
-        "the independent 1D nonlinear radial solution (scipy, 2.98-2.100)",
-        (Family("P1, straight cells", "h", _levels(H, (0.15, 0.1, 0.07), **P1_STRAIGHT)),
-         Family("P2, straight cells", "h", _levels(H, (0.3, 0.15, 0.1), **P2_STRAIGHT)),
-         Family("P2, curved, full shell", "h", _levels(H, (0.3, 0.15), **P2_CURVED, **{"geometry.sector": "full"})),
-         Family("P2, curved cells", "h", _levels(H, (0.3, 0.15, 0.1, 0.08, 0.06), **P2_CURVED)))),
-    "modes": Ladder(
-        "breathing_frequency", "breathing frequency omega gamma", ("linear", "breathing_frequency"),
-        "the exact root of det M (2.154) for the stress-free shell",
-        (Family("P1, straight cells", "h", _levels(H, (0.15, 0.1, 0.07), **P1_STRAIGHT)),
-         Family("P2, straight cells", "h", _levels(H, (0.3, 0.15, 0.1), **P2_STRAIGHT)),
-         Family("P2, curved cells", "h", _levels(H, (0.3, 0.15, 0.1, 0.08), **P2_CURVED)))),
-    "collapse": Ladder(
-        "collapse_time", "collapse time t/gamma", ("radial_1d", "collapse_time"),
-        "the independent 1D nonlinear radial dynamics (Verlet on 1D elements, same energy)",
-        (Family("time step, rho_inf 0.9, h 0.15", "dt", _levels(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 0.9})),
-         Family("h, rho_inf 1.0, 100 steps/period", "h", _levels(H, (0.3, 0.08), **P2_CURVED, **{STEPS: 100, "study.rho_inf": 1.0})),
-         Family("time step, rho_inf 1.0, h 0.15", "dt", _levels(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 1.0}))),
-        ("study.end_periods=0.4",),
-        "every level stops at 0.4 linear periods, after the collapse (0.26 periods): the collapse time is the same, "
-        "the cost about 0.4/1.5 of the headline's 1.5 periods"),
-}
-
-
-def level_label(settings: dict) -> str:
-    """Short text of a level's settings, e.g. ``h=0.15 P2 order 2``."""
-    names = {H: "h", "solver.element_degree": "P", "geometry.geometric_order": "order", STEPS: "steps/T",
-             "study.rho_inf": "rho_inf", "geometry.sector": ""}
-    return " ".join(f"{names[key]}{'=' if names[key] not in ('P', '') else ''}{value}" for key, value in settings.items())
 
 
 def run_level(scene_path: Path, overrides: list[str], directory: Path, ranks: int) -> dict:
@@ -272,7 +206,7 @@ def accuracy_plot(study: dict, path: Path) -> None:
     names: dict[str, list[str]] = {}
     for name, preset in study["presets"].items():
         names.setdefault(preset["label"], []).append(name)
-    for label, together in names.items():
+    for together in names.values():
         preset = study["presets"][together[0]]
         ax.annotate(", ".join(together), (preset["wall_time_s"], preset["error"]), textcoords="offset points",
                     xytext=(6, 6), fontsize=8)
@@ -301,7 +235,10 @@ def load_range(levels: list[dict], earlier: dict | None) -> dict | None:
 def study_accuracy(scene_path: Path, scene, out: Path, extra: list[str], families: list[str], ranks: int,
                    say=print) -> dict:
     """Run the ladder of ``scene``'s study into ``out`` and write accuracy.json, .csv, .md and .png."""
-    ladder = LADDERS[scene.study.type]
+    from workbench.studies.registry import study as find_study
+
+    study_of_scene = find_study(scene.study.type)
+    ladder = study_of_scene.ladder
     chosen = [f for f in ladder.families if not families or f.name in families]
     out.mkdir(parents=True, exist_ok=True)
     previous = out / "accuracy.json"
@@ -314,13 +251,14 @@ def study_accuracy(scene_path: Path, scene, out: Path, extra: list[str], familie
         measured.append((family, group))
     reference = judge(ladder, measured)
     levels = [{k: v for k, v in r.items() if k != "summary"} for _, group in measured for r in group]
-    study = {"scene": scene.name, "source": str(scene_path), "study": scene.study.type, "quantity": ladder.quantity,
+    study = {"scene": scene.name, "source": str(scene_path), "study": scene.study.type,
+             "shell": measured_shell(scene), "quantity": ladder.quantity,
              "quantity_label": ladder.label, "reference": reference, "settings": [*ladder.settings, *extra],
              "settings_text": ladder.settings_text, "ranks": ranks,
              "families": [{"name": f.name, "size": f.size} for f in chosen], "levels": levels,
              "load_average": load_range(levels, previous.get("load_average")), "cpus": os.cpu_count(),
              "wall_time_s": sum(r["process_wall_time_s"] for r in levels)}
-    study["presets"] = choose_presets(levels, scene.study.type, effective_settings(scene), chosen[-1].name)
+    study["presets"] = choose_presets(levels, study_of_scene.target_error, effective_settings(scene), chosen[-1].name)
     write_atomic(out / "accuracy.json", to_json(study))
     write_atomic(out / "accuracy.csv", csv_text(levels))
     write_atomic(out / "accuracy.md", markdown_table(study))
@@ -379,7 +317,7 @@ def write_readme(readme: Path, region: str) -> None:
 def study_accuracy_command(args, comm, say) -> int:
     """``workbench study accuracy``: validate every level of every scene (exit 2), then run the ladders."""
     from workbench.core.scene import SceneError, load_scene
-    from workbench.studies import check_scope, study_module
+    from workbench.studies import registry
 
     if comm.size > 1:
         say("error: study accuracy: run it serially; each level runs on --ranks N ranks of its own", sys.stderr)
@@ -392,10 +330,11 @@ def study_accuracy_command(args, comm, say) -> int:
             raise ValueError("--out: give one scene with --out (several scenes go to results/accuracy/<name>)")
         for path in args.scenes:
             scene = load_scene(path, [*args.overrides, *LEVEL_SETTINGS])
-            if scene.study.type not in LADDERS:
+            ladder = registry.study(scene.study.type).ladder
+            if ladder is None:
+                laddered = [s.name for s in registry.STUDIES if s.ladder is not None]
                 raise ValueError(f"{path}: study.type: no accuracy ladder for {scene.study.type!r} "
-                                 f"(only {', '.join(map(repr, LADDERS))})")
-            ladder = LADDERS[scene.study.type]
+                                 f"(only {', '.join(map(repr, laddered))})")
             unknown = set(args.families) - {f.name for f in ladder.families}
             if unknown:
                 raise ValueError(f"--family: {', '.join(map(repr, sorted(unknown)))} not in the {scene.study.type} "
@@ -404,8 +343,8 @@ def study_accuracy_command(args, comm, say) -> int:
                 for settings in family.levels:
                     level = load_scene(path, [*args.overrides, *LEVEL_SETTINGS, *ladder.settings,
                                               *resolution_overrides(settings, scene.geometry.inner_radius)])
-                    study = study_module(level.study.type)
-                    check_scope(level, study)
+                    study = registry.study(level.study.type)
+                    registry.check_scope(level, study)
                     study.validate(level)
             plans.append((path, scene))
     except (SceneError, ValueError) as error:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from workbench.core.scene import SceneError, load_scene
-from workbench.studies import check_scope, study_module
+from workbench.studies import registry
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         args.overrides.append(f"solver.accuracy={args.accuracy!r}")
     try:
         scene = load_scene(args.scene, args.overrides)
-        study = study_module(scene.study.type)
-        check_scope(scene, study)
+        study = registry.study(scene.study.type)
+        registry.check_scope(scene, study)
         study.validate(scene)
     except (SceneError, ValueError) as error:
         say(f"error: {error}", sys.stderr)
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         from workbench.solvers.checkpoint import check_resumable
 
         try:
-            if not getattr(study, "CHECKPOINTS", False):
+            if not study.checkpoints:
                 raise ValueError(f"{args.scene}: --resume: study {scene.study.type!r} writes no checkpoints")
             check_resumable(directory, scene.to_toml())
         except ValueError as error:

@@ -1,17 +1,17 @@
 """Accuracy presets (``solver.accuracy`` = draft, standard, fine): resolutions picked from measured ladders.
 
-``PRESETS`` holds, per study, the resolution of each preset and what it
-measured on the study's headline scene (``MEASURED_ON``): the relative
+A study's presets are the ``presets`` of its committed ladder,
+``docs/accuracy/<study>.json``, which ``workbench study accuracy --readme``
+wrote (a study has presets exactly when that file exists): per preset, the
+resolution settings and what that level measured on the study's headline
+scene (``source``, the shell it describes under ``shell``): the relative
 error of the quantity of interest against the study's reference, the wall
-time and the DOFs. The numbers are copied from the ladders that
-``workbench study accuracy`` wrote to ``docs/accuracy/<study>.json``
-(``tests/test_accuracy.py`` checks they still agree); the presets were
-chosen there by ``choose_presets`` among the levels of the ladder's main family
-whose mesh can write its fields (``WRITABLE_MESH_SIZE``):
+time and the DOFs. They were chosen there by ``choose_presets`` among the
+levels of the ladder's main family whose mesh can write its fields
+(``WRITABLE_MESH_SIZE``):
 
 * ``standard``: the cheapest level whose error is at most half the study's
-  target (``TARGETS``: inflation displacement and breathing frequency 0.1 %,
-  collapse time 0.5 %);
+  target (``Study.target_error``);
 * ``draft``: the cheapest level within ten times the target;
 * ``fine``: the most accurate level measured.
 
@@ -24,55 +24,48 @@ bounds the true error there and on a thicker, more compressible shell and a
 smaller load, within the band stated in ``tests/test_accuracy.py``.
 
 No DOLFINx and no ``workbench.core.scene`` import here: the scene loader applies
-the presets.
+the presets. The study registry is imported lazily (the studies import the scene loader).
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import math
+from pathlib import Path
 
-TARGETS: dict[str, float] = {"inflation": 1e-3, "collapse": 5e-3, "modes": 1e-3}
 ESTIMATE_FACTOR = 2.0
 # The coarsest mesh (units of R_I) a preset may use: on h = 0.3 the solve converges (the ladders run without
 # fields), but writing the fields fails (DOLFINx's XDMF pull-back: "Newton method failed to converge for
 # non-affine geometry" on the distorted curved cells; measured for inflation and modes); h = 0.15 writes them.
 WRITABLE_MESH_SIZE = 0.15
-MEASURED_ON = {"inflation": "runs/inflation.toml", "collapse": "runs/collapse.toml", "modes": "runs/modes.toml"}
-MEASURED_SHELL = {"inflation": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
-                  "collapse": {"thickness_ratio": 0.02, "pressure_ratio": 0.01},
-                  "modes": {"thickness_ratio": 0.02, "pressure_ratio": 0.0}}
-# Copied from the ladders' accuracy.json (``presets``), measured 2026-12-16 01:00-01:30 UTC on 2 shared cores;
-# wall_time_s is the ladder level's (the collapse's for 0.4 periods), at the 1-minute load average noted.
-PRESETS: dict[str, dict[str, dict]] = {
-    'inflation': {  # docs/accuracy/inflation.json, load average 12.7-19.4
-        'draft': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
-                 "error": 0.0001064611623164802, "wall_time_s": 14.54723657500017, "dofs": 3813},
-        'standard': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
-                 "error": 0.0001064611623164802, "wall_time_s": 14.54723657500017, "dofs": 3813},
-        'fine': {"label": 'P2 order=2 h=0.06', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.06},
-                 "error": 1.727191868608008e-06, "wall_time_s": 74.94543882500011, "dofs": 20997},
-        'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
-                 "error": 6.613000497475829e-06, "wall_time_s": 51.94649491200016, "dofs": 12330},
-    },
-    'collapse': {  # docs/accuracy/collapse.json, load average 19.3-23.0
-        'draft': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=50', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 50},
-                 "error": 0.0010654974502527057, "wall_time_s": 28.186151400999734, "dofs": 3813},
-        'standard': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=50', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 50},
-                 "error": 0.0010654974502527057, "wall_time_s": 28.186151400999734, "dofs": 3813},
-        'fine': {"label": 'P2 order=2 h=0.15 rho_inf=1.0 steps/T=200', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15, 'study.rho_inf': 1.0, 'study.steps_per_period': 200},
-                 "error": 2.2328115213372053e-05, "wall_time_s": 56.07256357799997, "dofs": 3813},
-    },
-    'modes': {  # docs/accuracy/modes.json, load average 19.9-23.0
-        'draft': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
-                 "error": 4.14553414304624e-05, "wall_time_s": 26.73156814799995, "dofs": 3813},
-        'standard': {"label": 'P2 order=2 h=0.15', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.15},
-                 "error": 4.14553414304624e-05, "wall_time_s": 26.73156814799995, "dofs": 3813},
-        'fine': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
-                 "error": 1.919490183128436e-06, "wall_time_s": 91.53138742200008, "dofs": 12330},
-        'default': {"label": 'P2 order=2 h=0.08', "settings": {'solver.element_degree': 2, 'geometry.geometric_order': 2, 'geometry.mesh_size': 0.08},
-                 "error": 1.919490183128436e-06, "wall_time_s": 91.53138742200008, "dofs": 12330},
-    },
-}
+#: The committed ladders, one ``<study.type>.json`` each.
+LADDERS = Path(__file__).resolve().parents[2] / "docs" / "accuracy"
+
+
+def measured_ladder(study) -> dict | None:
+    """The committed ladder (accuracy.json) of the study named ``study``; None if it has none (read once)."""
+    return _read_ladder(study) if isinstance(study, str) else None
+
+
+@functools.cache
+def _read_ladder(study: str) -> dict | None:
+    from workbench.studies.registry import STUDIES
+
+    path = LADDERS / f"{study}.json"
+    return json.loads(path.read_text()) if study in {s.name for s in STUDIES} and path.is_file() else None
+
+
+def with_presets() -> tuple[str, ...]:
+    """The studies that have measured presets, in registry order."""
+    from workbench.studies.registry import STUDIES
+
+    return tuple(s.name for s in STUDIES if measured_ladder(s.name) is not None)
+
+
+def measured_shell(scene) -> dict:
+    """The numbers ``unlike_measured_shell`` compares: R_O/R_I - 1 and p/mu of ``scene`` (a ladder's ``shell``)."""
+    return {"thickness_ratio": scene.outer_ratio - 1.0, "pressure_ratio": scene.pressure_ratio}
 
 
 def resolution_overrides(settings: dict, inner_radius: float) -> list[str]:
@@ -87,9 +80,10 @@ def resolution_overrides(settings: dict, inner_radius: float) -> list[str]:
 
 def preset_settings(study: str, name: str) -> dict:
     """The resolution settings of preset ``name`` for ``study``; ValueError saying why if there is none."""
-    if study not in PRESETS:
-        raise ValueError(f"no measured presets for study {study!r} (only {', '.join(map(repr, PRESETS))})")
-    return dict(PRESETS[study][name]["settings"])
+    ladder = measured_ladder(study)
+    if ladder is None:
+        raise ValueError(f"no measured presets for study {study!r} (only {', '.join(map(repr, with_presets()))})")
+    return dict(ladder["presets"][name]["settings"])
 
 
 def effective_settings(scene) -> dict:
@@ -113,14 +107,13 @@ def same_resolution(settings: dict, effective: dict) -> bool:
         for key, value in full.items())
 
 
-def choose_presets(levels: list[dict], study: str, effective_default: dict, main_family: str) -> dict:
+def choose_presets(levels: list[dict], target: float, effective_default: dict, main_family: str) -> dict:
     """draft, standard, fine from the levels of the ladder's main family (whose error falls at a steady observed
-    order, so no preset rests on a lucky cancellation of errors); ``default``, the level of any family at the
-    scene's own resolution."""
+    order, so no preset rests on a lucky cancellation of errors) for the study's ``target`` relative error;
+    ``default``, the level of any family at the scene's own resolution."""
     measured = [r for r in levels if r["converged"] and r["error"] is not None]
     done = [r for r in measured if r["family"] == main_family
             and r["settings"].get("geometry.mesh_size", 0.0) <= WRITABLE_MESH_SIZE]
-    target = TARGETS[study]
 
     def entry(r: dict) -> dict:
         return {"label": r["label"], "family": r["family"], "settings": r["settings"], "error": r["error"],
@@ -138,13 +131,13 @@ def choose_presets(levels: list[dict], study: str, effective_default: dict, main
     return {name: value for name, value in chosen.items() if value is not None}
 
 
-def unlike_measured_shell(scene) -> str | None:
-    """Why the measured errors do not carry over to ``scene`` (None if they do).
+def unlike_measured_shell(scene, measured: dict) -> str | None:
+    """Why the errors measured on the ``measured`` shell (a ladder's ``shell``) do not carry over to ``scene``
+    (None if they do).
 
     They are measured on the headline shells (R_O/R_I = 1.02, p/mu = 0.01, or 0 for modes) without effects.
     A thinner shell is refused: the same mesh can be far worse there (measured: R_O/R_I = 1.01 at p/mu = 0.005,
     h = 0.3 R_I: 42 % error; h = 0.15 R_I: 4.3 %). So is a larger load, or any effect."""
-    measured = MEASURED_SHELL[scene.study.type]
     if scene.effects_active:
         return f"the errors were measured without effects, this scene has {', '.join(scene.effects_active)}"
     if scene.outer_ratio - 1.0 < measured["thickness_ratio"] * (1 - 1e-9):
@@ -158,21 +151,22 @@ def unlike_measured_shell(scene) -> str | None:
 def run_accuracy(scene, summary: dict) -> dict:
     """The summary's ``accuracy``: preset, error estimate (and where it comes from), what the run cost."""
     study = scene.study.type
-    table = PRESETS.get(study, {})
+    ladder = measured_ladder(study)
+    table = ladder["presets"] if ladder else {}
     name = scene.solver.accuracy
     effective = effective_settings(scene)
     entry = table.get(name) if name else next(
         (e for e in table.values() if same_resolution(e["settings"], effective)), None)
     out = {"preset": name or None, "error_estimate": None, "estimate_source": None, "measured_on": None,
            "wall_time_s": summary.get("wall_time_s"), "dofs": summary.get("dofs")}
-    unlike = unlike_measured_shell(scene) if entry is not None else None
+    unlike = unlike_measured_shell(scene, ladder["shell"]) if entry is not None else None
     if unlike:
         out["estimate_source"] = f"none: {unlike}; run `workbench study accuracy` on this scene"
     elif entry is not None:
-        out.update({"error_estimate": ESTIMATE_FACTOR * entry["error"], "measured_on": MEASURED_ON[study],
+        out.update({"error_estimate": ESTIMATE_FACTOR * entry["error"], "measured_on": ladder["source"],
                     "estimate_source": f"{ESTIMATE_FACTOR:g} x the error measured at {entry['label']} "
-                                       f"on {MEASURED_ON[study]} (workbench.core.presets)"})
+                                       f"on {ladder['source']} (workbench.core.presets)"})
     else:
         out["estimate_source"] = ("no measured level at this resolution; run `workbench study accuracy` on the scene"
-                                  if study in PRESETS else f"no accuracy ladder for study {study!r}")
+                                  if ladder else f"no accuracy ladder for study {study!r}")
     return out

@@ -4,10 +4,11 @@ A Newton solve can converge to a number the discretisation gets wrong: P1
 tetrahedra one element through a nearly incompressible shell (1 % off in the
 inflation), or sliver cells of an unstructured mesh of an ultrathin shell
 (71 % off at R_O/R_I = 1.002, h = 0.08 R_I). Where a study compares with an
-exact or independent solution of the same model (not the linear theory of
-a nonlinear problem, which differs by physics), the largest relative error
-against it is checked against ``study.reference_tolerance``; the summary
-says whether it passed and run.log warns when it did not.
+exact or independent solution of the same model (``Study.exact_reference``;
+not the linear theory of a nonlinear problem, which differs by physics), the
+largest relative error against it is checked against
+``study.reference_tolerance``; the summary says whether it passed and run.log
+warns when it did not.
 
 Measured (README "Hard cases"): converged, adequate discretisations are within
 2.2e-4 of the 1D inflation (the coarsest, h = 0.5 R_I: 2.2e-4), of the
@@ -17,16 +18,15 @@ inadequate ones above are at 3.6e-3 or more. Hence the default 1e-3.
 
 from __future__ import annotations
 
-#: The summary's reference (under "error") that solves the same model exactly or independently, by study.
-EXACT_REFERENCE = {"inflation": "radial_1d", "modes": "linear", "open-angle": "full_shell"}
-
 
 def reference_check(scene, error: dict) -> dict | None:
     """The check of a converged summary's ``error`` against its study's exact reference (None: it has none,
     or the shell has a shape imperfection, which the spherical references do not model)."""
+    from workbench.studies.registry import study
+
     if getattr(scene.geometry, "imperfection", 0.0):
         return None
-    name, tolerance = EXACT_REFERENCE.get(scene.study.type), scene.study.reference_tolerance
+    name, tolerance = study(scene.study.type).exact_reference, scene.study.reference_tolerance
     errors = {key: value for key, value in (error or {}).get(name, {}).items() if value is not None}
     if not errors:
         return None

@@ -46,7 +46,6 @@ from mpi4py import MPI
 
 from workbench.core.outputs import to_json, write_atomic
 from workbench.core.scene import Scene, SceneError, load_scene
-from workbench.studies import check_scope, study_module
 
 INTERRUPTED = 3  # run_scene's status after SIGTERM
 SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
@@ -150,6 +149,8 @@ def _combinations(raw: dict, source: Path) -> list[dict]:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Parse the sweep file and validate every case (scene, study scope, cheap physics) before anything runs."""
+    from workbench.studies import registry
+
     source = Path(path)
     try:
         raw = tomllib.loads(source.read_text())
@@ -180,8 +181,8 @@ def load_sweep(path: str | Path) -> Sweep:
             index = len(cases)
             try:
                 scene = load_scene(base, overrides)
-                study = study_module(scene.study.type)
-                check_scope(scene, study)
+                study = registry.study(scene.study.type)
+                registry.check_scope(scene, study)
                 study.validate(scene)
             except (SceneError, ValueError) as error:
                 raise SweepError(f"{source}: case {index} ({base.name}, "
@@ -211,7 +212,7 @@ def case_status(directory: Path) -> dict | None:
 
 def _resumable(case: Case, directory: Path) -> bool:
     """Whether an unfinished case left a checkpoint of the same scene to continue from (killed or SIGTERM)."""
-    if not getattr(case.study, "CHECKPOINTS", False):
+    if not case.study.checkpoints:
         return False
     from workbench.solvers.checkpoint import check_resumable
 

@@ -22,9 +22,7 @@ from workbench.reduced import lc_plots, lc_shell
 from workbench.core.outputs import RunOutput
 from workbench.core.scene import Scene
 from workbench.reduced.rayleigh_plesset import require_environment, shell_model
-
-MODELS = ("liquid-crystal",)
-EFFECTS = ("ambient", "gas", "liquid", "surface_tension")
+from workbench.studies.base import Study
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,3 +143,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     error = {"thin_shell_limit": {"relaxation_time_s": abs(lc_shell.relaxation_time(thin_model) - limit) / limit}}
     return {"converged": True, "dofs": 0, "results": results, "reference": reference, "error": error,
             "timings_s": {}, "files": files}
+
+
+STUDY = Study(name="lc-trends", models=("liquid-crystal",), effects=("ambient", "gas", "liquid", "surface_tension"),
+              validate=validate, run=run, plots=lc_plots.trend_plot)

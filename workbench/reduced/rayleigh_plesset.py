@@ -30,9 +30,7 @@ from workbench.core.failures import StudyFailure
 from workbench.core.outputs import RunOutput
 from workbench.core.scene import Scene
 from workbench.post.timeseries import damped_oscillation_fit
-
-MODELS = ("liquid-crystal",)
-EFFECTS = ("ambient", "gas", "liquid", "surface_tension", "ultrasound")
+from workbench.studies.base import Study
 
 _NEEDED = {"gas": "the polytropic gas inside (kappa)", "ambient": "the ambient pressure P_0",
            "liquid": "the liquid outside (rho_L, mu_L)"}
@@ -270,3 +268,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         files += lc_plots.rayleigh_plesset_plots(out.directory, p, forced, free, decay, fit)
     return {"converged": True, "dofs": 2, "results": results, "reference": reference, "error": error,
             "timings_s": seconds, "files": files}
+
+
+STUDY = Study(name="rayleigh-plesset", models=("liquid-crystal",),
+              effects=("ambient", "gas", "liquid", "surface_tension", "ultrasound"), validate=validate, run=run,
+              plots=lc_plots.rayleigh_plesset_plots)

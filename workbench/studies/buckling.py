@@ -21,15 +21,12 @@ from workbench.post.modeshapes import ModeClassifier
 from workbench.core.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.core.scene import Scene
-from workbench.studies import inflation, study_summary
+from workbench.studies import inflation
+from workbench.studies.base import Study, study_summary
 from workbench.studies.modes import modal_forms
 
 #: Eigenpairs computed at each load level; enough to follow the lowest through mode crossings.
 LOWEST = 6
-
-
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
 
 
 def validate(scene: Scene) -> None:
@@ -111,3 +108,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if scene.output.plots and comm.rank == 0:
         files += plots.buckling_plot(out.directory, scene, levels, p_cr, p_zoelly)
     return study_summary(problem, results, reference, error, files, eigensolve=eigen_seconds[0])
+
+
+STUDY = Study(name="buckling", models=("neo-hookean",), effects=(), validate=validate, run=run,
+              plots=plots.buckling_plot)

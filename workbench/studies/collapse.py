@@ -34,17 +34,14 @@ from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
 from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
 from workbench.core.scene import Scene
-from workbench.studies import inflation, study_summary
+from workbench.core.ladder import H, P2_CURVED, STEPS, Family, Ladder, vary
+from workbench.studies import inflation
+from workbench.studies.base import Study, study_summary
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
 #: The 1D reference runs at most this many linear periods (its metrics are read in the first 1.5; an explicit
 #: step below the thickness modes costs about 1 s a period).
 REFERENCE_PERIODS = 3
-
-
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension", "liquid", "ultrasound", "shell_viscosity")
-CHECKPOINTS = True  # output.checkpoint_every and `workbench run --resume`
 
 
 def validate(scene: Scene) -> None:
@@ -327,3 +324,21 @@ def _relative(value: float | None, reference: float | None) -> float | None:
     if value is None or reference is None:
         return None
     return abs(value - reference) / abs(reference)
+
+
+STUDY = Study(
+    name="collapse", models=("neo-hookean",),
+    effects=("ambient", "gas", "surface_tension", "liquid", "ultrasound", "shell_viscosity"), checkpoints=True,
+    target_error=5e-3, validate=validate, run=run, plots=plots.collapse_plots,
+    ladder=Ladder(
+        "collapse_time", "collapse time t/gamma", ("radial_1d", "collapse_time"),
+        "the independent 1D nonlinear radial dynamics (Verlet on 1D elements, same energy)",
+        (Family("time step, rho_inf 0.9, h 0.15", "dt",
+                vary(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 0.9})),
+         Family("h, rho_inf 1.0, 100 steps/period", "h",
+                vary(H, (0.3, 0.08), **P2_CURVED, **{STEPS: 100, "study.rho_inf": 1.0})),
+         Family("time step, rho_inf 1.0, h 0.15", "dt",
+                vary(STEPS, (25, 50, 100, 200), **P2_CURVED, **{H: 0.15, "study.rho_inf": 1.0}))),
+        ("study.end_periods=0.4",),
+        "every level stops at 0.4 linear periods, after the collapse (0.26 periods): the collapse time is the same, "
+        "the cost about 0.4/1.5 of the headline's 1.5 periods"))

@@ -32,7 +32,9 @@ from workbench.core.outputs import Log, RunOutput
 from workbench.fem.measures import Measures
 from workbench.references import radial
 from workbench.core.scene import Scene
-from workbench.studies import pressure_volume, study_summary
+from workbench.core.ladder import H, P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, Ladder, vary
+from workbench.studies import pressure_volume
+from workbench.studies.base import Study, study_summary
 
 RESULT_KEYS = ("inner_radial_displacement", "outer_radial_displacement")
 
@@ -181,11 +183,6 @@ def setup(scene: Scene, comm, log: Log) -> InflationProblem:
         + f": P{disc.degree}: {disc.dofs} dofs, quadrature degree {disc.quadrature_degree}, {comm.size} rank(s), "
         f"forms compiled in {timings.compile:.1f} s")
     return problem
-
-
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension")
-MIXED = True
 
 
 def validate(scene: Scene) -> None:
@@ -341,3 +338,15 @@ def run(scene: Scene, out: RunOutput) -> dict:
         if comm.rank == 0:
             files += plots.inflation_plots(out.directory, scene, history, profile, linear_state, nonlinear_state)
     return study_summary(problem, results, refs, errors, files, terms=problem.terms)
+
+
+STUDY = Study(
+    name="inflation", models=("neo-hookean",), effects=("ambient", "gas", "surface_tension"), mixed=True,
+    exact_reference="radial_1d", target_error=1e-3, validate=validate, run=run, plots=plots.inflation_plots,
+    ladder=Ladder(
+        "inner_radial_displacement", "inner displacement (r - R)/R_I", ("radial_1d", "inner_radial_displacement"),
+        "the independent 1D nonlinear radial solution (scipy, 2.98-2.100)",
+        (Family("P1, straight cells", "h", vary(H, (0.15, 0.1, 0.07), **P1_STRAIGHT)),
+         Family("P2, straight cells", "h", vary(H, (0.3, 0.15, 0.1), **P2_STRAIGHT)),
+         Family("P2, curved, full shell", "h", vary(H, (0.3, 0.15), **P2_CURVED, **{"geometry.sector": "full"})),
+         Family("P2, curved cells", "h", vary(H, (0.3, 0.15, 0.1, 0.08, 0.06), **P2_CURVED)))))

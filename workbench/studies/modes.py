@@ -34,14 +34,11 @@ from workbench.core.outputs import RunOutput
 from workbench.references import breathing, sphere_modes
 from workbench.references.bubble import breathing_frequency, thin_shell_frequency
 from workbench.core.scene import Scene
-from workbench.studies import inflation, study_summary
+from workbench.core.ladder import H, P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, Ladder, vary
+from workbench.studies import inflation
+from workbench.studies.base import Study, study_summary
 
 BREATHING_RADIAL_PARTICIPATION = 0.9
-
-
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ("ambient", "gas", "surface_tension", "liquid")
-MIXED = True
 
 
 def validate(scene: Scene) -> None:
@@ -226,3 +223,14 @@ def run(scene: Scene, out: RunOutput) -> dict:
         files += plots.spectrum_plot(out.directory, scene, modes, omega_exact, results["mode_groups"])
     return study_summary(problem, results, reference, error, files, terms=terms, eigensolve=eigensolve_seconds,
                          classification=classify_seconds)
+
+
+STUDY = Study(
+    name="modes", models=("neo-hookean",), effects=("ambient", "gas", "surface_tension", "liquid"), mixed=True,
+    exact_reference="linear", target_error=1e-3, validate=validate, run=run, plots=plots.spectrum_plot,
+    ladder=Ladder(
+        "breathing_frequency", "breathing frequency omega gamma", ("linear", "breathing_frequency"),
+        "the exact root of det M (2.154) for the stress-free shell",
+        (Family("P1, straight cells", "h", vary(H, (0.15, 0.1, 0.07), **P1_STRAIGHT)),
+         Family("P2, straight cells", "h", vary(H, (0.3, 0.15, 0.1), **P2_STRAIGHT)),
+         Family("P2, curved cells", "h", vary(H, (0.3, 0.15, 0.1, 0.08), **P2_CURVED)))))

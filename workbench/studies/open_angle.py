@@ -49,11 +49,9 @@ from workbench.solvers.newton import NewtonSolver, Timings
 from workbench.core.outputs import Log, RunOutput, write_atomic
 from workbench.references import open_linear, radial
 from workbench.core.scene import Scene
-from workbench.studies import inflation, study_summary
+from workbench.studies import inflation
+from workbench.studies.base import Study, study_summary
 
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
-SECTORS = ("open-quarter",)
 #: Relative size below which the declared loads' axial resultant counts as zero.
 ZERO_RESULTANT = 1e-9
 
@@ -465,3 +463,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if scene.output.plots and comm.rank == 0:
         files += plots.open_angle_plots(out.directory, scene, table, state)
     return study_summary(problem, results, reference, error, files)
+
+
+STUDY = Study(name="open-angle", models=("neo-hookean",), effects=(), sectors=("open-quarter",),
+              exact_reference="full_shell", validate=validate, run=run, plots=plots.open_angle_plots)

@@ -21,7 +21,7 @@ from workbench.core.outputs import RunOutput
 from workbench.fem.measures import Measures
 from workbench.references import radial
 from workbench.core.scene import Scene
-from workbench.studies import study_summary
+from workbench.studies.base import study_summary
 
 #: The refinement stops when the parabola's vertex moves less than this in stretch (p then to ~1e-12 relative).
 _STRETCH_TOL = 1e-6

@@ -29,12 +29,8 @@ from workbench.core.outputs import RunOutput
 from workbench.fem.open_shell_fields import OpenShellFields
 from workbench.references import breathing
 from workbench.core.scene import Scene
-from workbench.studies import collapse, open_angle, study_summary
-
-MODELS = ("neo-hookean",)
-EFFECTS: tuple[str, ...] = ()
-SECTORS = open_angle.SECTORS
-CHECKPOINTS = True  # output.checkpoint_every and `workbench run --resume`, with the pressure released
+from workbench.studies import collapse, open_angle
+from workbench.studies.base import Study, study_summary
 
 
 def validate(scene: Scene) -> None:
@@ -130,3 +126,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if scene.output.plots and comm.rank == 0:
         files += plots.rupture_plot(out.directory, scene, history)
     return study_summary(problem, results, reference, error, files)
+
+
+STUDY = Study(name="rupture", models=("neo-hookean",), effects=(), sectors=("open-quarter",), checkpoints=True,
+              validate=validate, run=run, plots=plots.rupture_plot)
