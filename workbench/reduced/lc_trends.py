@@ -21,6 +21,7 @@ import numpy as np
 from workbench.reduced import lc_plots, lc_shell
 from workbench.core.outputs import RunOutput
 from workbench.core.scene import Scene
+from workbench.core.schema import field, ge, gt, le
 from workbench.reduced.rayleigh_plesset import require_environment, shell_model
 from workbench.studies.base import Study
 
@@ -145,5 +146,17 @@ def run(scene: Scene, out: RunOutput) -> dict:
             "timings_s": {}, "files": files}
 
 
-STUDY = Study(name="lc-trends", models=("liquid-crystal",), effects=("ambient", "gas", "liquid", "surface_tension"),
-              validate=validate, run=run, plots=lc_plots.trend_plot)
+STUDY = Study(
+    name="lc-trends", models=("liquid-crystal",), effects=("ambient", "gas", "liquid", "surface_tension"),
+    validate=validate, run=run, plots=lc_plots.trend_plot,
+    fields=(
+        field("study.trend_points", int, "1", 41, ge(3), le(10000), doc="lc-trends: points along each parameter range"),
+        field("study.viscosity_range", list, "Pa s", (0.0, 0.2), ge(0),
+              doc="lc-trends: [first, last] Leslie combination α of Fig 4.3"),
+        field("study.density_range", list, "kg/m^3", (900.0, 1300.0), gt(0),
+              doc="lc-trends: [first, last] shell density ρ_S of Figs 4.4 and 4.7"),
+        field("study.thickness_range", list, "m", (1e-9, 50e-9), gt(0),
+              doc="lc-trends: [first, last] shell thickness R_o2 − R_o1 of Fig 4.5 (R_o2 fixed)"),
+        field("study.tension_range", list, "N/m", (0.0, 0.1), ge(0),
+              doc="lc-trends: [first, last] surface tension γ = γ_1 = γ_2 of Fig 4.6"),
+    ))

@@ -29,6 +29,7 @@ from workbench.solvers.dynamics import TS_REASONS
 from workbench.core.failures import StudyFailure
 from workbench.core.outputs import RunOutput
 from workbench.core.scene import Scene
+from workbench.core.schema import field, ge, gt, le, lt
 from workbench.post.timeseries import damped_oscillation_fit
 from workbench.studies.base import Study
 
@@ -270,6 +271,22 @@ def run(scene: Scene, out: RunOutput) -> dict:
             "timings_s": seconds, "files": files}
 
 
-STUDY = Study(name="rayleigh-plesset", models=("liquid-crystal",),
-              effects=("ambient", "gas", "liquid", "surface_tension", "ultrasound"), validate=validate, run=run,
-              plots=lc_plots.rayleigh_plesset_plots)
+STUDY = Study(
+    name="rayleigh-plesset", models=("liquid-crystal",),
+    effects=("ambient", "gas", "liquid", "surface_tension", "ultrasound"), validate=validate, run=run,
+    plots=lc_plots.rayleigh_plesset_plots,
+    fields=(
+        field("study.equation", ("thesis", "corrected"), "", "thesis",
+              doc="rayleigh-plesset: (4.44) as printed, or corrected (α_4 interface stress kept, splay force with the "
+                  "sign of 4.35); see the README"),
+        field("study.forcing_periods", float, "1", 15.0, gt(0), le(10000),
+              doc="rayleigh-plesset: length of the forced run in periods 1/f of the ultrasound"),
+        field("study.decay_displacement", float, "1", 1e-3, gt(0), le(0.5),
+              doc="rayleigh-plesset: initial R_1/R_o1 − 1 of the unforced free-decay run"),
+        field("study.decay_periods", float, "1", 10.0, ge(2), le(10000),
+              doc="rayleigh-plesset: length of the free-decay run in linear natural periods 1/f_0"),
+        field("study.ode_tolerance", float, "1", 1e-9, gt(0), le(1e-3),
+              doc="rayleigh-plesset: local error tolerance of the adaptive PETSc TS, relative to R_o1 and R_o1 ω_0"),
+        field("study.min_radius_ratio", float, "1", 0.05, gt(0), lt(1),
+              doc="rayleigh-plesset: the run fails if R_1 falls below this fraction of R_o1 (the forcing collapses the bubble)"),
+    ))

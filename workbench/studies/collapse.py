@@ -35,8 +35,10 @@ from workbench.references.bubble import forced_response as bubble_forced
 from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
 from workbench.core.scene import Scene
 from workbench.core.ladder import H, P2_CURVED, STEPS, Family, Ladder, vary
+from workbench.core.schema import field
 from workbench.studies import inflation
 from workbench.studies.base import Study, study_summary
+from workbench.studies.time_stepping import TIME_STEPPING
 
 METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displacement")
 #: The 1D reference runs at most this many linear periods (its metrics are read in the first 1.5; an explicit
@@ -330,6 +332,12 @@ STUDY = Study(
     name="collapse", models=("neo-hookean",),
     effects=("ambient", "gas", "surface_tension", "liquid", "ultrasound", "shell_viscosity"), checkpoints=True,
     target_error=5e-3, validate=validate, run=run, plots=plots.collapse_plots,
+    fields=(
+        *TIME_STEPPING,
+        field("study.stability_check", bool, "", False,
+              doc="collapse: compute the lowest eigenvalues of the tangent stiffness at the most compressed state even "
+                  "when no non-spherical growth was flagged (a flagged run always gets this check)"),
+    ),
     ladder=Ladder(
         "collapse_time", "collapse time t/gamma", ("radial_1d", "collapse_time"),
         "the independent 1D nonlinear radial dynamics (Verlet on 1D elements, same energy)",

@@ -32,6 +32,7 @@ from workbench.core.outputs import Log, RunOutput
 from workbench.fem.measures import Measures
 from workbench.references import radial
 from workbench.core.scene import Scene
+from workbench.core import schema
 from workbench.core.ladder import H, P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, Ladder, vary
 from workbench.studies import pressure_volume
 from workbench.studies.base import Study, study_summary
@@ -343,6 +344,16 @@ def run(scene: Scene, out: RunOutput) -> dict:
 STUDY = Study(
     name="inflation", models=("neo-hookean",), effects=("ambient", "gas", "surface_tension"), mixed=True,
     exact_reference="radial_1d", target_error=1e-3, validate=validate, run=run, plots=plots.inflation_plots,
+    fields=(
+        schema.field("study.control", ("pressure", "volume"), "", "pressure",
+                     doc="inflation: `pressure` ramps `load.inner_pressure` (no equilibrium past the limit pressure); "
+                         "`volume` prescribes the cavity volume, the pressure an unknown, and traces the "
+                         "pressure-volume curve through the limit point"),
+        schema.field("study.target_stretch", float, "1", schema.REQUIRED, schema.gt(1), schema.le(10),
+                     doc="volume control: the inner stretch (V/V_0)^(1/3) of the cavity to reach, in "
+                         "`study.load_steps` equal stretch steps; the limit point is then refined",
+                     when=("study.control", ("volume",))),
+    ),
     ladder=Ladder(
         "inner_radial_displacement", "inner displacement (r - R)/R_I", ("radial_1d", "inner_radial_displacement"),
         "the independent 1D nonlinear radial solution (scipy, 2.98-2.100)",

@@ -35,6 +35,7 @@ from workbench.references import breathing, sphere_modes
 from workbench.references.bubble import breathing_frequency, thin_shell_frequency
 from workbench.core.scene import Scene
 from workbench.core.ladder import H, P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, Ladder, vary
+from workbench.core.schema import field, ge, gt, le
 from workbench.studies import inflation
 from workbench.studies.base import Study, study_summary
 
@@ -228,6 +229,14 @@ def run(scene: Scene, out: RunOutput) -> dict:
 STUDY = Study(
     name="modes", models=("neo-hookean",), effects=("ambient", "gas", "surface_tension", "liquid"), mixed=True,
     exact_reference="linear", target_error=1e-3, validate=validate, run=run, plots=plots.spectrum_plot,
+    fields=(
+        field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
+        field("study.target_frequency", float, "Hz", 0.0, ge(0),
+              doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
+        field("study.extra_targets", list, "Hz", (), gt(0),
+              doc="modes: further shift-invert targets, `study.modes` eigenpairs near each; e.g. a torsional family "
+                  "far above the lowest modes"),
+    ),
     ladder=Ladder(
         "breathing_frequency", "breathing frequency omega gamma", ("linear", "breathing_frequency"),
         "the exact root of det M (2.154) for the stress-free shell",

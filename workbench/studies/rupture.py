@@ -30,7 +30,9 @@ from workbench.fem.open_shell_fields import OpenShellFields
 from workbench.references import breathing
 from workbench.core.scene import Scene
 from workbench.studies import collapse, open_angle
+from workbench.core.schema import field
 from workbench.studies.base import Study, study_summary
+from workbench.studies.time_stepping import TIME_STEPPING
 
 
 def validate(scene: Scene) -> None:
@@ -128,5 +130,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
     return study_summary(problem, results, reference, error, files)
 
 
-STUDY = Study(name="rupture", models=("neo-hookean",), effects=(), sectors=("open-quarter",), checkpoints=True,
-              validate=validate, run=run, plots=plots.rupture_plot)
+STUDY = Study(
+    name="rupture", models=("neo-hookean",), effects=(), sectors=("open-quarter",), checkpoints=True,
+    validate=validate, run=run, plots=plots.rupture_plot,
+    fields=(
+        field("study.release_pressure", bool, "", True,
+              doc="rupture: remove the inner pressure at t = 0 with the rim load (`false` keeps it; its work is "
+                  "counted in the energy)"),
+        *TIME_STEPPING,
+    ))
