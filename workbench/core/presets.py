@@ -87,15 +87,18 @@ def preset_settings(study: str, name: str) -> dict:
 
 
 def effective_settings(scene) -> dict:
-    """The scene's mesh size (units of R_I, the automatic one resolved), degree, order, sector (collapse: steps, rho_inf)."""
+    """The scene's mesh size (units of R_I, the automatic one resolved), degree, order, sector, and the study.* keys
+    its study's ladder varies (collapse: steps per period, rho_inf)."""
     from geometry.shell import default_mesh_size
+    from workbench.studies.registry import study
 
-    g, s, st = scene.geometry, scene.solver, scene.study
+    g, s = scene.geometry, scene.solver
     values = {"geometry.mesh_size": g.mesh_size / g.inner_radius if g.mesh_size else default_mesh_size(scene.outer_ratio),
               "solver.element_degree": s.element_degree, "geometry.geometric_order": g.geometric_order,
               "geometry.sector": g.sector}
-    if st.type == "collapse":
-        values.update({"study.steps_per_period": st.steps_per_period, "study.rho_inf": st.rho_inf})
+    ladder = study(scene.study.type).ladder
+    varied = {key for family in ladder.families for level in family.levels for key in level} if ladder else set()
+    values.update({key: getattr(scene.study, key.partition(".")[2]) for key in sorted(varied) if key.startswith("study.")})
     return values
 
 
