@@ -19,6 +19,9 @@ import shutil
 import subprocess
 import sys
 import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -135,6 +138,19 @@ class History:
         self._next_rewrite = time.perf_counter() + self.REWRITE_SPACING * (time.perf_counter() - start)
 
 
+@dataclass(frozen=True)
+class DeferredOutput:
+    """An optional output (fields, plots, tables) written after summary.json holds the answer.
+
+    ``write()`` returns the names of the files it wrote; a ``collective``
+    writer is called on every rank (the field files), the others on rank 0 only.
+    """
+
+    name: str
+    write: Callable[[], list[str]]
+    collective: bool = False
+
+
 class RunOutput:
     """The output directory of one run."""
 
@@ -151,6 +167,7 @@ class RunOutput:
         comm.barrier()
         self.log = Log(comm, self.directory / "run.log", quiet=quiet)
         self._histories: list[History] = []
+        self._deferred: list[DeferredOutput] = []
 
     def path(self, name: str) -> Path:
         return self.directory / name
@@ -171,6 +188,33 @@ class RunOutput:
         """Write every history of this run to disk (the runner calls it when the study ends, however it ends)."""
         for history in self._histories:
             history.flush()
+
+    def defer(self, name: str, write: Callable[[], list[str]], collective: bool = False) -> None:
+        """Queue an optional output; the runner writes it once summary.json holds the study's answer."""
+        self._deferred.append(DeferredOutput(name, write, collective))
+
+    def write_deferred(self) -> tuple[list[str], list[str]]:
+        """Write the queued outputs in order: (the files written, a warning for each writer that failed).
+
+        A failing writer is logged (with its traceback) and skipped, never fatal: the answer is already on
+        disk. A collective writer's failure on any rank is reported on every rank (rank 0 writes the summary)."""
+        files: list[str] = []
+        warnings: list[str] = []
+        for output in self._deferred:
+            failure = None
+            if output.collective or self.comm.rank == 0:
+                try:
+                    files += output.write()
+                except Exception as error:  # noqa: BLE001 - an optional output must never cost the answer
+                    failure = f"{type(error).__name__}: {error}"
+                    self.log(traceback.format_exc().rstrip())
+            if output.collective:
+                failure = next((f for f in self.comm.allgather(failure) if f is not None), None)
+            if failure is not None:
+                warnings.append(f"{output.name} not written ({failure}); the results in summary.json stand")
+                self.log(f"warning: {warnings[-1]}")
+        self._deferred.clear()
+        return files, warnings
 
 
 def provenance(comm: MPI.Comm, argv: list[str] | None = None) -> dict:

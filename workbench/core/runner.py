@@ -32,7 +32,11 @@ def scene_numbers(scene: Scene) -> dict:
 def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None,
               resume: bool = False) -> int:
     """Run ``scene`` into ``directory`` (``resume``: continue it from its checkpoint); 0 on success, 1 if the
-    study failed, 3 if it was interrupted by SIGTERM after a checkpoint (the summary says why)."""
+    study failed, 3 if it was interrupted by SIGTERM after a checkpoint (the summary says why).
+
+    summary.json is written as soon as the study returns its answer; the optional outputs it deferred
+    (fields, plots) follow, and summary.json is rewritten with their files and, for a writer that failed,
+    a line under ``warnings`` (the run still succeeds)."""
     start = time.perf_counter()
     out = RunOutput(directory, comm, quiet=quiet, resume=resume)
     out.write_text("resolved_scene.toml", scene.to_toml())
@@ -63,7 +67,13 @@ def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: boo
             f"error estimate {accuracy['error_estimate']:.1e}"
         out.log(f"accuracy: preset {accuracy['preset'] or 'none'}, {estimate} ({accuracy['estimate_source']}); "
                 f"cost {accuracy['wall_time_s']:.1f} s, {accuracy['dofs']} dofs")
-    out.write_json("summary.json", summary)
+    out.write_json("summary.json", summary)  # the answer is on disk before any optional output is attempted
+    if status == 0:
+        files, warnings = out.write_deferred()
+        summary["files"] = summary.get("files", []) + files
+        summary["warnings"] = warnings
+        summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+        out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")
     out.log.close()
     return status
