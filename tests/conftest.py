@@ -25,15 +25,12 @@ logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
 
 def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEADLINE) -> dict:
     """Run a scene through the same path as `workbench run`; return its summary."""
+    from workbench.core.prepare import prepare
     from workbench.core.runner import run_scene
-    from workbench.core.scene import load_scene
-    from workbench.studies import registry
 
-    scene = load_scene(scene_file, ["output.plots=false", "output.fields=false", *overrides])
-    study = registry.study(scene.study.type)
-    study.validate(scene)
+    prepared = prepare(scene_file, ["output.plots=false", "output.fields=false", *overrides])
     out = tmp_path / "out"
-    run_scene(scene, study, out, MPI.COMM_WORLD, quiet=True, argv=["pytest"])
+    run_scene(prepared.scene, prepared.study, out, MPI.COMM_WORLD, quiet=True, argv=["pytest"])
     return json.loads((out / "summary.json").read_text())
 
 

@@ -316,6 +316,7 @@ def write_readme(readme: Path, region: str) -> None:
 
 def study_accuracy_command(args, comm, say) -> int:
     """``workbench study accuracy``: validate every level of every scene (exit 2), then run the ladders."""
+    from workbench.core.prepare import prepare
     from workbench.core.scene import SceneError, load_scene
     from workbench.studies import registry
 
@@ -341,11 +342,8 @@ def study_accuracy_command(args, comm, say) -> int:
                                  f"ladder ({', '.join(repr(f.name) for f in ladder.families)})")
             for family in ladder.families:
                 for settings in family.levels:
-                    level = load_scene(path, [*args.overrides, *LEVEL_SETTINGS, *ladder.settings,
-                                              *resolution_overrides(settings, scene.geometry.inner_radius)])
-                    study = registry.study(level.study.type)
-                    registry.check_scope(level, study)
-                    study.validate(level)
+                    prepare(path, [*args.overrides, *LEVEL_SETTINGS, *ladder.settings,
+                                   *resolution_overrides(settings, scene.geometry.inner_radius)])
             plans.append((path, scene))
     except (SceneError, ValueError) as error:
         say(f"error: {error}", sys.stderr)

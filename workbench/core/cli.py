@@ -7,8 +7,8 @@ import logging
 import sys
 from pathlib import Path
 
-from workbench.core.scene import SceneError, load_scene
-from workbench.studies import registry
+from workbench.core.prepare import prepare
+from workbench.core.scene import SceneError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -64,13 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.accuracy is not None:
         args.overrides.append(f"solver.accuracy={args.accuracy!r}")
     try:
-        scene = load_scene(args.scene, args.overrides)
-        study = registry.study(scene.study.type)
-        registry.check_scope(scene, study)
-        study.validate(scene)
+        prepared = prepare(args.scene, args.overrides)
     except (SceneError, ValueError) as error:
         say(f"error: {error}", sys.stderr)
         return 2
+    scene, study = prepared.scene, prepared.study
     if args.command == "check":
         derived = ", ".join(f"{key} = {value:.6g}" for key, value in scene.derived().items())
         effects = ", ".join(scene.effects_active) or "none"

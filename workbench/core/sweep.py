@@ -40,12 +40,15 @@ import tomllib
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
+from typing import TYPE_CHECKING
 
 from mpi4py import MPI
 
 from workbench.core.outputs import to_json, write_atomic
-from workbench.core.scene import Scene, SceneError, load_scene
+from workbench.core.scene import Scene, SceneError
+
+if TYPE_CHECKING:
+    from workbench.studies.base import Study
 
 INTERRUPTED = 3  # run_scene's status after SIGTERM
 SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
@@ -65,7 +68,7 @@ class Case:
     base: Path
     values: dict
     scene: Scene
-    study: ModuleType
+    study: Study
 
     @property
     def directory_name(self) -> str:
@@ -149,7 +152,7 @@ def _combinations(raw: dict, source: Path) -> list[dict]:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Parse the sweep file and validate every case (scene, study scope, cheap physics) before anything runs."""
-    from workbench.studies import registry
+    from workbench.core.prepare import prepare
 
     source = Path(path)
     try:
@@ -180,14 +183,11 @@ def load_sweep(path: str | Path) -> Sweep:
             overrides = [*shared, *(_override(k, v) for k, v in values.items()), *own]
             index = len(cases)
             try:
-                scene = load_scene(base, overrides)
-                study = registry.study(scene.study.type)
-                registry.check_scope(scene, study)
-                study.validate(scene)
+                prepared = prepare(base, overrides)
             except (SceneError, ValueError) as error:
                 raise SweepError(f"{source}: case {index} ({base.name}, "
                                  f"{', '.join(f'{k} = {_text(v)}' for k, v in values.items())}): {error}") from None
-            cases.append(Case(index, base, values, scene, study))
+            cases.append(Case(index, base, values, prepared.scene, prepared.study))
     keys = tuple(dict.fromkeys(key for values in combos for key in values))
     return Sweep(spec.get("name", source.stem), source, keys, tuple(cases), parallel, ranks_per_case, plot)
 

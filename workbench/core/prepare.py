@@ -1,0 +1,36 @@
+"""One way from a scene file to a run: load, find the study, check its scope, validate, resolve the model.
+
+The command line (``run``, ``check``), sweeps, accuracy ladders, benchmarks and the tests all start
+here, so a scene that one of them accepts every other accepts too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from workbench.core.model import Model, resolve
+from workbench.core.scene import Scene, load_scene
+from workbench.studies import registry
+from workbench.studies.base import Study
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A validated scene, the study that runs it, and its resolved nondimensional model."""
+
+    scene: Scene
+    study: Study
+    model: Model
+
+
+def prepare(path: str | Path, overrides: Sequence[str] = ()) -> Prepared:
+    """load -> study -> check scope -> study.validate -> resolve the model; raises SceneError/ValueError.
+
+    Every error is one line naming the file and the key (SceneError is a ValueError)."""
+    scene = load_scene(path, overrides)
+    study = registry.study(scene.study.type)
+    registry.check_scope(scene, study)
+    study.validate(scene)
+    return Prepared(scene, study, resolve(scene))
