@@ -51,6 +51,7 @@ def test_collapse():
                for name in ("ambient", "gas", "liquid", "surface_tension", "ultrasound", "shell_viscosity"))
     n = model.numerics
     assert n.load_steps == 5 and n.element_degree == 2 and n.linear_solver == "mumps"
+    assert n.eigen is None and loads.control is None  # rows of the modes and inflation studies
     t = n.time
     assert (t.end_time, t.end_periods, t.time_step, t.steps_per_period) == (None, 1.5, None, 100)
     assert t.rho_inf == 0.9 and t.adaptive is False and t.refactor_every == 10
@@ -79,6 +80,7 @@ def test_bubble_in_liquid():
     assert model.loads.inner_pressure == 0.0
     eigen = model.numerics.eigen
     assert eigen.count == 12 and eigen.target is None and eigen.extra_targets == ()
+    assert model.numerics.time is None  # no time stepping in the modes study
     assert model.numerics.load_steps == 1
 
 

@@ -48,8 +48,6 @@ __all__ = ["CLOSED_SECTORS", "DERIVED", "EFFECTS", "EFFECT_NEEDS", "SECTIONS", "
 
 # ---------------------------------------------------------------- the rows
 
-STUDY_TYPES: tuple[str, ...] = ("inflation", "collapse", "modes", "buckling", "open-angle", "rupture", "rayleigh-plesset", "lc-trends")
-
 SECTIONS: dict[str, str] = {
     "scene": "What the run is called and what it is for.",
     "geometry": "The undeformed shell: the region between two concentric spheres, and its mesh.",
@@ -80,13 +78,12 @@ CLOSED_SECTORS: tuple[str, ...] = ("octant", "full")
 
 _NEO_HOOKEAN = ("material.model", ("neo-hookean",))
 _LIQUID_CRYSTAL = ("material.model", ("liquid-crystal",))
-_RAYLEIGH_PLESSET = ("study.type", ("rayleigh-plesset",))
-_LC_TRENDS = ("study.type", ("lc-trends",))
 _OPEN = ("geometry.sector", ("open-quarter",))
 
 _NAME = Pattern(r"[^/\\.][^/\\]*", "a plain name (not empty, no `/` or `\\`, not starting with `.`)")
 
-_ROWS: tuple[Field, ...] = (
+# The rows of the sections before [study].
+_BEFORE_STUDY: tuple[Field, ...] = (
     field("scene.name", str, "", FILE_STEM, _NAME, doc="name of the run; results go to `results/<scene.name>` by default"),
     field("scene.description", str, "", "", doc="free text: what the scene is for"),
     field("geometry.inner_radius", float, "m", REQUIRED, gt(0), doc="inner radius R_I of the undeformed shell"),
@@ -134,63 +131,18 @@ _ROWS: tuple[Field, ...] = (
           doc="open shell, `rim_mode = \"traction\"`: normal Cauchy traction τ_θθ = p̂ μ on the deformed rim, positive pulling the rim open (tension)", when=_OPEN),
     field("load.support", ("none", "pole-patch"), "", "none",
           doc="open shell: `pole-patch` holds u_z = 0 on the inner face within `geometry.support_angle` of the north pole; `none` refuses loads with a nonzero axial resultant (no static equilibrium)", when=_OPEN),
-    field("study.type", STUDY_TYPES, "", REQUIRED, doc="which study to run"),
+)
+
+# The study.* rows every study reads; study.type, whose values the registry lists, comes first.
+_STUDY_COMMON: tuple[Field, ...] = (
     field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
     field("study.reference_tolerance", float, "1", 1e-3, gt(0),
           doc="largest relative error against the study's exact reference of the same model (1D inflation, breathing root, full-shell state of an open shell) before the summary's `reference_check` fails and run.log warns: a converged but unresolved discretisation"),
-    field("study.control", ("pressure", "volume"), "", "pressure",
-          doc="inflation: `pressure` ramps `load.inner_pressure` (no equilibrium past the limit pressure); `volume` prescribes the cavity volume, the pressure an unknown, and traces the pressure-volume curve through the limit point",
-          when=("study.type", ("inflation",))),
-    field("study.target_stretch", float, "1", REQUIRED, gt(1), le(10),
-          doc="volume control: the inner stretch (V/V_0)^(1/3) of the cavity to reach, in `study.load_steps` equal stretch steps; the limit point is then refined",
-          when=("study.control", ("volume",))),
-    field("study.release_pressure", bool, "", True,
-          doc="rupture: remove the inner pressure at t = 0 with the rim load (`false` keeps it; its work is counted in the energy)",
-          when=("study.type", ("rupture",))),
-    field("study.end_periods", float, "1", 1.5, gt(0), le(1000),
-          doc="collapse, rupture: end time in periods 2π/ω₁ of the linear breathing mode (used when `study.end_time` is 0)"),
-    field("study.end_time", float, "s", 0.0, ge(0), doc="collapse, rupture: end time in seconds; `0` means `study.end_periods`"),
-    field("study.steps_per_period", int, "1", 100, ge(8), le(100000),
-          doc="collapse, rupture: time step = linear breathing period / this (used when `study.time_step` is 0)"),
-    field("study.time_step", float, "s", 0.0, ge(0), doc="collapse, rupture: fixed (or initial, if adaptive) time step in seconds; `0` means `study.steps_per_period`"),
-    field("study.time_adapt", ("none", "basic"), "", "none", doc="collapse, rupture: `none` for a fixed step, `basic` for PETSc's error-based TSAdapt"),
-    field("study.time_tolerance", float, "1", 1e-4, gt(0), lt(1),
-          doc="collapse, adaptive only: local error tolerance of TSAdapt, relative to the initial displacement"),
-    field("study.rho_inf", float, "1", 0.9, ge(0), le(1),
-          doc="collapse, rupture: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 damps unresolved thickness modes"),
-    field("study.refactor_every", int, "1", 10, ge(0), le(1000),
-          doc="collapse, rupture: reuse one Jacobian and its LU factorisation for this many Newton iterations (modified Newton); 0 or 1: a new one every iteration"),
-    field("study.stability_check", bool, "", False,
-          doc="collapse: compute the lowest eigenvalues of the tangent stiffness at the most compressed state even when no non-spherical growth was flagged (a flagged run always gets this check)"),
-    field("study.modes", int, "1", 12, ge(1), le(500), doc="modes: number of eigenpairs nearest the target"),
-    field("study.target_frequency", float, "Hz", 0.0, ge(0),
-          doc="modes: shift-invert target; `0` means around the breathing mode (thin-membrane estimate)"),
-    field("study.extra_targets", list, "Hz", (), gt(0),
-          doc="modes: further shift-invert targets, `study.modes` eigenpairs near each; e.g. a torsional family far above the lowest modes"),
-    field("study.equation", ("thesis", "corrected"), "", "thesis",
-          doc="rayleigh-plesset: (4.44) as printed, or corrected (α_4 interface stress kept, splay force with the sign of 4.35); see the README",
-          when=_RAYLEIGH_PLESSET),
-    field("study.forcing_periods", float, "1", 15.0, gt(0), le(10000),
-          doc="rayleigh-plesset: length of the forced run in periods 1/f of the ultrasound", when=_RAYLEIGH_PLESSET),
-    field("study.decay_displacement", float, "1", 1e-3, gt(0), le(0.5),
-          doc="rayleigh-plesset: initial R_1/R_o1 − 1 of the unforced free-decay run", when=_RAYLEIGH_PLESSET),
-    field("study.decay_periods", float, "1", 10.0, ge(2), le(10000),
-          doc="rayleigh-plesset: length of the free-decay run in linear natural periods 1/f_0", when=_RAYLEIGH_PLESSET),
-    field("study.ode_tolerance", float, "1", 1e-9, gt(0), le(1e-3),
-          doc="rayleigh-plesset: local error tolerance of the adaptive PETSc TS, relative to R_o1 and R_o1 ω_0", when=_RAYLEIGH_PLESSET),
-    field("study.min_radius_ratio", float, "1", 0.05, gt(0), lt(1),
-          doc="rayleigh-plesset: the run fails if R_1 falls below this fraction of R_o1 (the forcing collapses the bubble)",
-          when=_RAYLEIGH_PLESSET),
-    field("study.trend_points", int, "1", 41, ge(3), le(10000), doc="lc-trends: points along each parameter range", when=_LC_TRENDS),
-    field("study.viscosity_range", list, "Pa s", (0.0, 0.2), ge(0),
-          doc="lc-trends: [first, last] Leslie combination α of Fig 4.3", when=_LC_TRENDS),
-    field("study.density_range", list, "kg/m^3", (900.0, 1300.0), gt(0),
-          doc="lc-trends: [first, last] shell density ρ_S of Figs 4.4 and 4.7", when=_LC_TRENDS),
-    field("study.thickness_range", list, "m", (1e-9, 50e-9), gt(0),
-          doc="lc-trends: [first, last] shell thickness R_o2 − R_o1 of Fig 4.5 (R_o2 fixed)", when=_LC_TRENDS),
-    field("study.tension_range", list, "N/m", (0.0, 0.1), ge(0),
-          doc="lc-trends: [first, last] surface tension γ = γ_1 = γ_2 of Fig 4.6", when=_LC_TRENDS),
+)
+
+# The rows of the sections after [study].
+_AFTER_STUDY: tuple[Field, ...] = (
     field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
@@ -237,10 +189,29 @@ DERIVED: tuple[tuple[str, str, str], ...] = (
 
 
 
+def _study_rows() -> tuple[Field, ...]:
+    """study.type, the common study.* rows, then each study's own rows in registry order.
+
+    A study's row applies only to the studies that list it, unless it has a condition of its own."""
+    from workbench.studies.registry import STUDIES  # not at import time: the studies import this module
+
+    owners: dict[str, list[str]] = {}
+    rows: dict[str, Field] = {}
+    for study in STUDIES:
+        for row in study.fields:
+            if rows.setdefault(row.key, row) != row:
+                raise ValueError(f"study {study.name!r} declares {row.key} unlike another study does")
+            owners.setdefault(row.key, []).append(study.name)
+    owned = tuple(row if row.when else dataclasses.replace(row, when=("study.type", tuple(owners[key])))
+                  for key, row in rows.items())
+    names = tuple(study.name for study in STUDIES)
+    return (field("study.type", names, "", REQUIRED, doc="which study to run"), *_STUDY_COMMON, *owned)
+
+
 @functools.cache
 def schema() -> Schema:
-    """The scene schema: every section and row, in the order they are checked."""
-    return Schema(SECTIONS, _ROWS, optional=EFFECTS)
+    """The scene schema: every section and row, in the order they are checked (assembled on first use)."""
+    return Schema(SECTIONS, (*_BEFORE_STUDY, *_study_rows(), *_AFTER_STUDY), optional=EFFECTS)
 
 
 # ------------------------------------------------------- generated dataclasses
@@ -337,7 +308,7 @@ class _SceneMethods:
 
 Scene = dataclasses.make_dataclass(
     "Scene",
-    [(f.name, f.type) for f in _ROWS if f.section == "scene"]
+    [(f.name, f.type) for f in _BEFORE_STUDY if f.section == "scene"]
     + [(section, section.title()) for section in SECTIONS if section != "scene"]
     + [("source", Path, dataclasses.field(compare=False))],
     bases=(_SceneMethods,),
