@@ -101,7 +101,7 @@ def assert_finite_outputs(directory: Path) -> int:
                     assert math.isfinite(value), f"{path}: non-finite value {cell!r}"
         elif path.suffix == ".h5":
             with h5py.File(path, "r") as h5:
-                def check(name, item):
+                def check(name, item, path=path):
                     if isinstance(item, h5py.Dataset) and np.issubdtype(item.dtype, np.floating):
                         assert np.isfinite(item[()]).all(), f"{path}:{name}: NaN or Inf"
                 h5.visititems(check)

@@ -4,7 +4,8 @@ A scene file (``runs/*.toml``) has one table per section. ``SECTIONS`` names the
 rows below hold one ``Field`` per key (dotted key, type, unit, default, checks, doc); the engine that
 converts, checks and overrides them is ``workbench.core.schema``, the "Scene reference"
 documentation is ``workbench.core.scene_docs``. Adding a key is adding one row, and adding a section
-is one ``SECTIONS`` entry plus its rows.
+is one ``SECTIONS`` entry plus its rows. The ``study.*`` rows only one study reads are that study's
+(``Study.fields``, ``workbench.studies``): ``schema()`` takes them from the registry on first use.
 
 Plain numbers are SI base units. Nondimensional values (``material.beta``,
 ``outer_ratio``, ``pressure_ratio``) are derived from the inputs and reported,
@@ -30,8 +31,8 @@ from workbench.core.schema import (
     REQUIRED,
     Field,
     Pattern,
-    Schema,
     SceneError,
+    Schema,
     copy_tables,
     describe,
     error,
@@ -42,9 +43,6 @@ from workbench.core.schema import (
     le,
     lt,
 )
-
-__all__ = ["CLOSED_SECTORS", "DERIVED", "EFFECTS", "EFFECT_NEEDS", "SECTIONS", "Scene", "SceneError",
-           "load_scene", "scene_from_dict", "schema"]
 
 # ---------------------------------------------------------------- the rows
 
@@ -60,7 +58,7 @@ SECTIONS: dict[str, str] = {
 
 # Optional sections: each is one physical effect, simulated only when its table is
 # present (the scene attribute is None otherwise). A study lists the effects it
-# implements in its module's EFFECTS and refuses any other.
+# implements in its Study.effects and refuses any other.
 EFFECTS: dict[str, str] = {
     "ambient": "Ambient pressure P_0 on the outer surface.",
     "gas": "A polytropic gas filling the cavity; its equilibrium pressure balances the ambient and Laplace pressures.",
@@ -87,50 +85,72 @@ _BEFORE_STUDY: tuple[Field, ...] = (
     field("scene.name", str, "", FILE_STEM, _NAME, doc="name of the run; results go to `results/<scene.name>` by default"),
     field("scene.description", str, "", "", doc="free text: what the scene is for"),
     field("geometry.inner_radius", float, "m", REQUIRED, gt(0), doc="inner radius R_I of the undeformed shell"),
-    field("geometry.outer_radius", float, "m", REQUIRED, gt("geometry.inner_radius"), doc="outer radius R_O of the undeformed shell"),
+    field("geometry.outer_radius", float, "m", REQUIRED, gt("geometry.inner_radius"),
+          doc="outer radius R_O of the undeformed shell"),
     field("geometry.sector", ("octant", "full", "open-quarter"), "", "octant",
-          doc="mesh one octant (with symmetry conditions), the full sphere, or a quarter (x, y ≥ 0, two symmetry planes) of the open shell with its south cap removed (study `open-angle`)"),
+          doc="mesh one octant (with symmetry conditions), the full sphere, or a quarter (x, y ≥ 0, two symmetry planes) of "
+              "the open shell with its south cap removed (study `open-angle`)"),
     field("geometry.rim_angle", float, "rad", REQUIRED, gt(0), lt(math.pi),
-          doc="reference polar angle Θ_op of the rim, from the north pole: the cap Θ > Θ_op around the south pole is removed (opening angle π − Θ_op)", when=_OPEN),
+          doc="reference polar angle Θ_op of the rim, from the north pole: the cap Θ > Θ_op around the south pole is removed "
+              "(opening angle π − Θ_op)", when=_OPEN),
     field("geometry.support_angle", float, "rad", 0.1, gt(0), lt("geometry.rim_angle"),
-          doc="half-angle of the polar patch of the inner face that `load.support = \"pole-patch\"` holds; the mesh is split there", when=_OPEN),
+          doc="half-angle of the polar patch of the inner face that `load.support = \"pole-patch\"` holds; the mesh is split "
+              "there", when=_OPEN),
     field("geometry.rim_refinement", float, "1", 3.0, ge(1), le(4),
-          doc="element size on the rim is the in-plane size over this, graded back to the in-plane size 0.3 R_I from the rim", when=_OPEN),
-    field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"), doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin shell (0.15 R_I on the layered mesh of a shell thinner than 0.01 R_I, see `geometry.thickness_layers`)"),
+          doc="element size on the rim is the in-plane size over this, graded back to the in-plane size 0.3 R_I from the rim",
+          when=_OPEN),
+    field("geometry.mesh_size", float, "m", 0.0, ge(0), lt("geometry.outer_radius"),
+          doc="target in-plane element size; `0` means automatic: min(4 (R_O − R_I), 0.15 R_I), one P2 element through a thin "
+              "shell (0.15 R_I on the layered mesh of a shell thinner than 0.01 R_I, see `geometry.thickness_layers`)"),
     field("geometry.geometric_order", (1, 2), "1", 2, doc="polynomial order of the cell geometry (2: curved cells)"),
     field("geometry.cell", ("tetrahedron",), "", "tetrahedron", doc="cell type of the mesh"),
     field("geometry.thickness_layers", int, "1", 0, ge(0), le(8),
-          doc="`0`: automatic, gmsh's unstructured tetrahedra, except for a shell thinner than 0.01 R_I with an automatic `geometry.mesh_size`, which gets one layer at 0.15 R_I; N ≥ 1: the inner face's triangles extruded radially through the thickness in N layers of prisms, three tetrahedra each (no sliver cells: for shells much thinner than `geometry.mesh_size`)",
+          doc="`0`: automatic, gmsh's unstructured tetrahedra, except for a shell thinner than 0.01 R_I with an automatic "
+              "`geometry.mesh_size`, which gets one layer at 0.15 R_I; N ≥ 1: the inner face's triangles extruded radially "
+              "through the thickness in N layers of prisms, three tetrahedra each (no sliver cells: for shells much thinner "
+              "than `geometry.mesh_size`)",
           when=("geometry.sector", CLOSED_SECTORS)),
     field("geometry.imperfection", float, "1", 0.0, ge(0), le(0.5),
-          doc="amplitude of a shape imperfection, relative to the thickness R_O − R_I: every mesh node is moved radially by this × (R_O − R_I) × P_n(cos Θ), n = `geometry.imperfection_degree` (`0`: the perfect sphere)",
+          doc="amplitude of a shape imperfection, relative to the thickness R_O − R_I: every mesh node is moved radially by "
+              "this × (R_O − R_I) × P_n(cos Θ), n = `geometry.imperfection_degree` (`0`: the perfect sphere)",
           when=("geometry.sector", CLOSED_SECTORS)),
     field("geometry.imperfection_degree", int, "1", 2, ge(1), le(30),
           doc="degree n of the Legendre polynomial of the imperfection (axisymmetric about z); an octant admits only even n",
           when=("geometry.sector", CLOSED_SECTORS)),
     field("material.model", ("neo-hookean", "liquid-crystal"), "", "neo-hookean",
-          doc="the shell's model: the compressible neo-Hookean solid of the 3D studies, or the thin liquid-crystal shell of the reduced Rayleigh-Plesset model (thesis ch. 4)"),
+          doc="the shell's model: the compressible neo-Hookean solid of the 3D studies, or the thin liquid-crystal shell of "
+              "the reduced Rayleigh-Plesset model (thesis ch. 4)"),
     field("material.shear_modulus", float, "Pa", REQUIRED, gt(0), doc="shear modulus μ", when=_NEO_HOOKEAN),
     field("material.poisson_ratio", float, "1", REQUIRED, gt(-1), lt(0.5), doc="Poisson's ratio ν", when=_NEO_HOOKEAN),
     field("material.density", float, "kg/m^3", REQUIRED, gt(0), doc="mass density ρ of the shell"),
     field("material.leslie_viscosity", float, "Pa s", REQUIRED, ge(0),
           doc="Leslie combination α = 4/3 (α_1 + α_5 + α_6) of the shell (thesis 4.43); MBBA: 0.035", when=_LIQUID_CRYSTAL),
     field("material.isotropic_viscosity", float, "Pa s", 0.0, ge(0),
-          doc="isotropic Leslie viscosity α_4 (MBBA: 0.0826); only `study.equation = \"corrected\"` has its interface stress, the thesis's (4.43) drops it",
+          doc="isotropic Leslie viscosity α_4 (MBBA: 0.0826); only `study.equation = \"corrected\"` has its interface stress, "
+              "the thesis's (4.43) drops it",
           when=_LIQUID_CRYSTAL),
-    field("material.splay_constant", float, "N", REQUIRED, ge(0), doc="splay elastic constant K_1 of the liquid crystal (thesis 4.31)",
+    field("material.splay_constant", float, "N", REQUIRED, ge(0),
+          doc="splay elastic constant K_1 of the liquid crystal (thesis 4.31)",
           when=_LIQUID_CRYSTAL),
-    field("load.inner_pressure", float, "Pa", REQUIRED, doc="pressure p on the inner surface; positive inflates", when=_NEO_HOOKEAN),
+    field("load.inner_pressure", float, "Pa", REQUIRED,
+          doc="pressure p on the inner surface; positive inflates", when=_NEO_HOOKEAN),
     field("load.outer_pressure", float, "Pa", 0.0,
-          doc="pressure on the outer surface, positive pushing inward; a follower load, only built when nonzero (buckling, modes)"),
+          doc="pressure on the outer surface, positive pushing inward; a follower load, only built when nonzero (buckling, "
+              "modes)"),
     field("load.rim_mode", ("traction", "self-equilibrated", "displacement"), "", "traction",
-          doc="open shell: `traction`, the Cauchy tension `load.rim_traction` on the deformed rim (3.70); `self-equilibrated`, the nominal traction the removed cap carried in the inflated full shell (from the 1D solution at `load.inner_pressure`); `displacement`, the rim turned by `load.rim_closing_angle`, the hoop stress reported as its reaction", when=_OPEN),
+          doc="open shell: `traction`, the Cauchy tension `load.rim_traction` on the deformed rim (3.70); "
+              "`self-equilibrated`, the nominal traction the removed cap carried in the inflated full shell (from the 1D "
+              "solution at `load.inner_pressure`); `displacement`, the rim turned by `load.rim_closing_angle`, the hoop "
+              "stress reported as its reaction", when=_OPEN),
     field("load.rim_closing_angle", float, "rad", 0.0, gt(-0.5), lt(0.5),
-          doc="open shell, `rim_mode = \"displacement\"`: every rim node is moved to polar angle Θ_op + this at its reference radius (positive closes the opening)", when=_OPEN),
+          doc="open shell, `rim_mode = \"displacement\"`: every rim node is moved to polar angle Θ_op + this at its reference "
+              "radius (positive closes the opening)", when=_OPEN),
     field("load.rim_traction", float, "Pa", 0.0,
-          doc="open shell, `rim_mode = \"traction\"`: normal Cauchy traction τ_θθ = p̂ μ on the deformed rim, positive pulling the rim open (tension)", when=_OPEN),
+          doc="open shell, `rim_mode = \"traction\"`: normal Cauchy traction τ_θθ = p̂ μ on the deformed rim, positive pulling "
+              "the rim open (tension)", when=_OPEN),
     field("load.support", ("none", "pole-patch"), "", "none",
-          doc="open shell: `pole-patch` holds u_z = 0 on the inner face within `geometry.support_angle` of the north pole; `none` refuses loads with a nonzero axial resultant (no static equilibrium)", when=_OPEN),
+          doc="open shell: `pole-patch` holds u_z = 0 on the inner face within `geometry.support_angle` of the north pole; "
+              "`none` refuses loads with a nonzero axial resultant (no static equilibrium)", when=_OPEN),
 )
 
 # The study.* rows every study reads; study.type, whose values the registry lists, comes first.
@@ -138,7 +158,9 @@ _STUDY_COMMON: tuple[Field, ...] = (
     field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
     field("study.reference_tolerance", float, "1", 1e-3, gt(0),
-          doc="largest relative error against the study's exact reference of the same model (1D inflation, breathing root, full-shell state of an open shell) before the summary's `reference_check` fails and run.log warns: a converged but unresolved discretisation"),
+          doc="largest relative error against the study's exact reference of the same model (1D inflation, breathing root, "
+              "full-shell state of an open shell) before the summary's `reference_check` fails and run.log warns: a converged "
+              "but unresolved discretisation"),
 )
 
 # The rows of the sections after [study].
@@ -146,29 +168,42 @@ _AFTER_STUDY: tuple[Field, ...] = (
     field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
-          doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up (`workbench.solvers.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
+          doc="`displacement`: u alone (locks as ν → 1/2); `mixed`: u with a P1 pressure (Taylor-Hood; free of locking and "
+              "overflow near ν = 1/2; inflation and modes studies, P2 only); `auto`: mixed from ν = 0.495 up "
+              "(`workbench.solvers.mixed`, README \"Near-incompressible shells\")", when=_NEO_HOOKEAN),
     field("solver.linear_solver", ("mumps", "superlu_dist", "gmres-gamg", "gmres-pmg"), "", "mumps",
           doc="linear solver of each Newton step: direct LU, GMRES with GAMG, or FGMRES with a P2 -> P1 multigrid "
               "whose P1 level MUMPS solves (gmres-pmg, for meshes too large for LU)"),
     field("solver.mumps_ordering", ("amd", "amf", "pord", "qamd", "auto"), "", "amf",
-          doc="MUMPS fill-reducing ordering (ICNTL(7)); Debian's MUMPS has no METIS or SCOTCH; PORD needs 15 % fewer flops than AMF on the headline shell at h = 0.05 R_I but was not faster in two measured runs (benchmarks/inflation.py)"),
+          doc="MUMPS fill-reducing ordering (ICNTL(7)); Debian's MUMPS has no METIS or SCOTCH; PORD needs 15 % fewer flops "
+              "than AMF on the headline shell at h = 0.05 R_I but was not faster in two measured runs "
+              "(benchmarks/inflation.py)"),
     field("solver.line_search", ("basic", "bt", "l2"), "", "basic",
-          doc="PETSc SNES line search; basic = full Newton steps, with load cutback on failure (bt damps thin shells to ~25 iterations a step)"),
+          doc="PETSc SNES line search; basic = full Newton steps, with load cutback on failure (bt damps thin shells to ~25 "
+              "iterations a step)"),
     field("solver.rtol", float, "1", 1e-9, gt(0), lt(1), doc="relative tolerance on the residual norm"),
     field("solver.atol", float, "1", 1e-11, gt(0), doc="absolute tolerance on the nondimensional residual norm"),
     field("solver.max_iterations", int, "1", 25, ge(1), doc="Newton iterations allowed per load step"),
     field("solver.accuracy", ("", "draft", "standard", "fine"), "", "",
-          doc="accuracy preset (inflation, collapse, modes): sets the mesh size, element degree, geometric order (and for collapse steps per period, rho_inf) from measured ladders (`workbench.core.presets`, README \"What accuracy costs\"); a command-line override wins over the file (`--accuracy` over the file's resolution keys, `--set key` over the file's preset), and a resolution key that differs from the preset in the same place is an error; `\"\"`: none"),
+          doc="accuracy preset (inflation, collapse, modes): sets the mesh size, element degree, geometric order (and for "
+              "collapse steps per period, rho_inf) from measured ladders (`workbench.core.presets`, README \"What accuracy "
+              "costs\"); a command-line override wins over the file (`--accuracy` over the file's resolution keys, `--set key` "
+              "over the file's preset), and a resolution key that differs from the preset in the same place is an error; "
+              "`\"\"`: none"),
     field("solver.refactor_every", int, "1", 1, ge(1), le(1000),
-          doc="static solves: reuse one Jacobian and its LU factorisation for this many Newton iterations, across load steps (modified Newton, same tolerances); 1: a new one every iteration"),
+          doc="static solves: reuse one Jacobian and its LU factorisation for this many Newton iterations, across load steps "
+              "(modified Newton, same tolerances); 1: a new one every iteration"),
     field("output.directory", str, "", "", doc="where results go; empty means `results/<scene.name>`"),
     field("output.fields", bool, "", True, doc="write the solution fields"),
     field("output.plots", bool, "", True, doc="write the plots"),
-    field("output.snapshot_every", int, "1", 10, ge(0), doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
+    field("output.snapshot_every", int, "1", 10, ge(0),
+          doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
     field("output.checkpoint_every", int, "1", 0, ge(0),
-          doc="collapse: write a restart checkpoint every this many time steps (`0`: none); SIGTERM then checkpoints and stops, and `workbench run --resume` continues"),
+          doc="collapse: write a restart checkpoint every this many time steps (`0`: none); SIGTERM then checkpoints and "
+              "stops, and `workbench run --resume` continues"),
     field("ambient.pressure", float, "Pa", REQUIRED, ge(0), doc="ambient pressure P_0"),
-    field("gas.polytropic_index", float, "1", REQUIRED, gt(0), doc="polytropic exponent κ of the gas (1 isothermal, 1.4 adiabatic air)"),
+    field("gas.polytropic_index", float, "1", REQUIRED, gt(0),
+          doc="polytropic exponent κ of the gas (1 isothermal, 1.4 adiabatic air)"),
     field("liquid.density", float, "kg/m^3", REQUIRED, gt(0), doc="density ρ_L of the liquid"),
     field("liquid.viscosity", float, "Pa s", 0.0, ge(0), doc="dynamic viscosity μ_L of the liquid"),
     field("surface_tension.inner", float, "N/m", 0.0, ge(0), doc="surface tension γ_1 of the inner (gas-shell) interface"),
@@ -186,7 +221,6 @@ DERIVED: tuple[tuple[str, str, str], ...] = (
     ("time_scale", "s", "sqrt(ρ R_I²/μ), the inertial time scale"),
     ("thickness", "m", "R_O − R_I, the shell thickness"),
 )
-
 
 
 def _study_rows() -> tuple[Field, ...]:
@@ -369,7 +403,8 @@ def _apply_preset(raw: dict[str, Any], source: str, origins: dict[str, str]) -> 
         table = raw.setdefault(row.section, {})
         if row.name in table and (key in origins) == bool(origin):
             given = table[row.name]
-            same = isinstance(given, (int, float)) and isinstance(value, (int, float)) and math.isclose(given, value, rel_tol=1e-9)
+            numbers = isinstance(given, (int, float)) and isinstance(value, (int, float))
+            same = numbers and math.isclose(given, value, rel_tol=1e-9)
             if not (same or given == value):
                 raise error(source, key, f"{given!r}{from_override(key, origins)} conflicts with solver.accuracy = "
                             f"{name!r}{origin}, which sets {key} = {value!r}; remove one of the two")
