@@ -7,6 +7,12 @@ takes ``form_compiler_options``, ...): this module is the one edit.
 
 from __future__ import annotations
 
+import re
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
 import dolfinx
 import dolfinx.fem
 import dolfinx.fem.petsc
@@ -21,12 +27,38 @@ from petsc4py import PETSc
 
 DOLFINX_VERSION = dolfinx.__version__
 
-#: How long (s) a process waits for another process's compile of the same form, element or
-#: expression: FFCx's default, 10 s, is shorter than one compile on a loaded machine.
-JIT_WAIT = {"timeout": 300}
 #: FFCx options used for every form; -O2 roughly halves JIT time against -O3
 #: at no measurable cost in assembly for these kernels.
-JIT_OPTIONS = {"cffi_extra_compile_args": ["-O2"], "cffi_libraries": ["m"], **JIT_WAIT}
+JIT_OPTIONS = {"cffi_extra_compile_args": ["-O2"], "cffi_libraries": ["m"]}
+#: How long (s) a process waits for another process's compile of the same kernel before it looks at
+#: the cache entry (FFCx's default, 10 s, is shorter than one compile on a loaded machine), and how
+#: long it then waits for a compile that is really under way.
+JIT_FIRST_WAIT, JIT_WAIT = 60, 600
+_STALE_ENTRY = re.compile(r"remove (\S+\.c)\)")
+
+
+def _jit(build: Callable[[dict], Any], comm: MPI.Comm, options: dict | None = None) -> Any:
+    """``build(jit_params)`` that survives a cache entry left by a killed compile.
+
+    FFCx claims a kernel by creating its empty ``.c`` file in the cache and marks it done with
+    ``.c.cached``; a process killed in between leaves the claim behind, and every later process waits
+    for it and fails. A claim still empty after ``JIT_FIRST_WAIT`` s is such a leftover (code
+    generation writes the file within seconds): it is removed, with a warning, and the build retried.
+    Under MPI rank 0 compiles and every rank raises together, so rank 0 decides for all.
+    """
+    params = dict(options or {})
+    try:
+        return build({**params, "timeout": JIT_FIRST_WAIT})
+    except (TimeoutError, RuntimeError) as error:
+        match = _STALE_ENTRY.search(" ".join(str(error).split())) if comm.rank == 0 else None
+        if not comm.bcast(match is not None, root=0):
+            raise
+        entry = Path(match[1]) if match else None
+        if entry is not None and entry.exists() and entry.stat().st_size == 0:
+            entry.unlink(missing_ok=True)
+            warnings.warn(f"removed a form-cache entry left by a killed compile ({entry}); compiling it again",
+                          stacklevel=3)
+    return build({**params, "timeout": JIT_WAIT})
 
 
 def gmsh_model_to_mesh(model, comm: MPI.Comm, rank: int):
@@ -37,26 +69,37 @@ def gmsh_model_to_mesh(model, comm: MPI.Comm, rank: int):
 def vector_space(mesh, degree: int):
     """Continuous Lagrange vector space of the given degree."""
     element = ufl.VectorElement("Lagrange", mesh.ufl_cell(), degree)
-    return dolfinx.fem.FunctionSpace(mesh, element, jit_params=dict(JIT_WAIT))
+    return _jit(lambda jit: dolfinx.fem.FunctionSpace(mesh, element, jit_params=jit), mesh.comm)
 
 
 def scalar_space(mesh, family: str, degree: int):
-    return dolfinx.fem.FunctionSpace(mesh, (family, degree), jit_params=dict(JIT_WAIT))
+    return _jit(lambda jit: dolfinx.fem.FunctionSpace(mesh, (family, degree), jit_params=jit), mesh.comm)
+
+
+def _comm_of(expr) -> MPI.Comm:
+    """The communicator of the mesh a UFL form, expression or (nested) list of forms is defined on."""
+    if isinstance(expr, (list, tuple)):
+        return next((comm for comm in map(_comm_of, expr) if comm is not None), MPI.COMM_WORLD)
+    if expr is None:
+        return None
+    domain = expr.ufl_domain() if isinstance(expr, ufl.Form) else ufl.domain.extract_unique_domain(expr)
+    return domain.ufl_cargo().comm
 
 
 def compile_form(expr: ufl.Form):
     """JIT-compile a UFL form (fresh option dicts: DOLFINx 0.5 mutates its defaults)."""
-    return dolfinx.fem.form(expr, form_compiler_params={}, jit_params=dict(JIT_OPTIONS))
+    return _jit(lambda jit: dolfinx.fem.form(expr, form_compiler_params={}, jit_params=jit), _comm_of(expr), JIT_OPTIONS)
 
 
 def interpolation_expression(expr, space) -> dolfinx.fem.Expression:
     """An expression to interpolate into ``space`` (at its interpolation points)."""
-    return dolfinx.fem.Expression(expr, space.element.interpolation_points(), jit_params=dict(JIT_WAIT))
+    points = space.element.interpolation_points()
+    return _jit(lambda jit: dolfinx.fem.Expression(expr, points, jit_params=jit), space.mesh.comm)
 
 
 def quadrature_expression(expr, points: np.ndarray) -> dolfinx.fem.Expression:
     """An expression evaluated at given reference points of every cell."""
-    return dolfinx.fem.Expression(expr, points, jit_params=dict(JIT_WAIT))
+    return _jit(lambda jit: dolfinx.fem.Expression(expr, points, jit_params=jit), _comm_of(expr))
 
 
 def assemble_scalar(form, comm: MPI.Comm) -> float:

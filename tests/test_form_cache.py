@@ -1,0 +1,74 @@
+"""A compile killed mid-way must not poison the form cache for every later run.
+
+FFCx claims a kernel by creating its empty ``.c`` file in the cache; a process killed
+before the compile finishes leaves that claim, and every later compile of the same form
+waited for it and failed ("JIT compilation timed out"). workbench.fem.compat removes an
+empty claim that outlives its first wait and compiles again.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.fast
+
+#: A form no other test compiles: its literal is new on every run, so its kernel is not cached.
+FORM = """
+import ufl, dolfinx.mesh
+from mpi4py import MPI
+from workbench.fem import compat
+mesh = dolfinx.mesh.create_unit_cube(MPI.COMM_WORLD, 1, 1, 1)
+x = ufl.SpatialCoordinate(mesh)
+form = compat.compile_form({value} * x[0] ** 2 * ufl.dx(domain=mesh))
+print(compat.assemble_scalar(form, MPI.COMM_WORLD))
+"""
+
+
+def _cache_dir() -> Path:
+    import dolfinx.jit
+
+    return Path(dolfinx.jit.get_parameters({})["cache_dir"])
+
+
+def test_a_compile_killed_while_claiming_its_kernel_does_not_block_the_next(tmp_path, monkeypatch):
+    """Kill a process while its fresh kernel's claim is still empty, then compile the same form here."""
+
+    from workbench.fem import compat
+
+    value = 1.0 + uuid.uuid4().int % 10**6 / 10**7
+    cache = _cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    before = set(cache.glob("libffcx_forms_*.c"))
+    script = tmp_path / "compile.py"
+    script.write_text(FORM.format(value=value))
+    victim = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    claim, deadline = None, time.monotonic() + 120
+    while claim is None and victim.poll() is None and time.monotonic() < deadline:
+        fresh = [c for c in set(cache.glob("libffcx_forms_*.c")) - before if c.stat().st_size == 0]
+        claim = fresh[0] if fresh else None
+        time.sleep(0.005)
+    os.killpg(victim.pid, signal.SIGKILL)
+    victim.wait()
+    assert claim is not None, "the compiling process finished before its claim could be seen"
+    assert claim.exists() and not claim.with_suffix(".c.cached").exists(), "the kill did not leave a claim behind"
+
+    monkeypatch.setattr(compat, "JIT_FIRST_WAIT", 2)
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    mesh = dolfinx.mesh.create_unit_cube(MPI.COMM_WORLD, 1, 1, 1)
+    x = ufl.SpatialCoordinate(mesh)
+    with pytest.warns(UserWarning, match="left by a killed compile"):
+        form = compat.compile_form(value * x[0] ** 2 * ufl.dx(domain=mesh))
+    assert compat.assemble_scalar(form, MPI.COMM_WORLD) == pytest.approx(value / 3, rel=1e-12)
+    assert claim.with_suffix(".c.cached").exists()
