@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run lint test test-hard bench bench-baseline readme accuracy-readme clean
+.PHONY: setup debs run lint test test-full test-hard bench bench-baseline readme accuracy-readme clean
 
 setup: debs $(VENV)/.installed
 
@@ -44,10 +44,17 @@ run: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 
-# The default suite leaves out the hard cases (runs/hard/) and the accuracy ladders; CI runs both.
+# The fast tier (tests marked fast): every study at coarse resolution, the serial-vs-2-ranks equality and
+# the bad-input paths, in under 5 minutes. test-full runs every other test (hard cases and accuracy ladders
+# included); CI runs both. MARK narrows either, e.g. make test MARK="not mpi".
+MARK ?=
 test: setup
-	$(PY) -m pytest -m "not hard and not ladder" $(PYTEST_ARGS)
+	$(PY) -m pytest -m "fast$(if $(MARK), and ($(MARK)))" $(PYTEST_ARGS)
 
+test-full: setup
+	$(PY) -m pytest -m "not fast$(if $(MARK), and ($(MARK)))" $(PYTEST_ARGS)
+
+# The hard cases (runs/hard/) and the accuracy ladders alone (part of test-full).
 test-hard: setup
 	$(PY) -m pytest -m "hard or ladder" $(PYTEST_ARGS)
 

@@ -25,6 +25,7 @@ WITH_TARGET = [s.name for s in registry.STUDIES if s.target_error is not None]
 
 # ---------------------------------------------------------------- bad input
 
+@pytest.mark.fast
 def test_unknown_preset_is_refused_naming_the_key(tmp_path):
     """A misspelt preset is an exit-2 one-liner naming solver.accuracy, and nothing is written."""
     out = tmp_path / "out"
@@ -39,6 +40,7 @@ def _raw(path: Path) -> dict:
     return tomllib.loads(path.read_text())
 
 
+@pytest.mark.fast
 def test_conflicting_keys_in_the_same_place_are_refused():
     """A preset and a resolution key that disagree, both in the file or both overrides, name both (SceneError)."""
     raw = _raw(RUNS / "inflation.toml")
@@ -49,6 +51,7 @@ def test_conflicting_keys_in_the_same_place_are_refused():
         load_scene(RUNS / "inflation.toml", ["solver.accuracy='fine'", "geometry.mesh_size=3.3e-7"])
 
 
+@pytest.mark.fast
 def test_an_override_wins_over_the_file():
     """--accuracy replaces the file's resolution keys (runs/collapse.toml writes steps_per_period = 100);
     a --set resolution key replaces the file's preset's; a preset equal to the file's keys is no conflict."""
@@ -66,6 +69,7 @@ def test_an_override_wins_over_the_file():
     assert scene_from_dict(tomllib.loads(resolved.to_toml()), "resolved.toml") == resolved
 
 
+@pytest.mark.fast
 def test_a_study_without_presets_and_bad_ladders_are_refused(tmp_path):
     """A preset for a study with no measured ladder, and `study accuracy` on such a study or with an unknown
     family, exit 2 with one line before any mesh work."""
@@ -84,6 +88,7 @@ def test_a_study_without_presets_and_bad_ladders_are_refused(tmp_path):
 
 # ---------------------------------------------------------------- extrapolation
 
+@pytest.mark.fast
 def test_richardson_recovers_a_known_limit_and_order():
     """q(h) = 1 + 0.3 h^2.5 - the extrapolation gives back 1 and 2.5 (unequal refinement ratios)."""
     sizes = [0.3, 0.17, 0.1]
@@ -93,6 +98,7 @@ def test_richardson_recovers_a_known_limit_and_order():
         accuracy.richardson(sizes, [1.0, 1.1, 1.05])
 
 
+@pytest.mark.fast
 def test_judge_without_a_reference_extrapolates_and_says_so():
     """With no reference in the summaries the errors are against Richardson of the main (last) family, and
     the observed orders and the Pareto front follow from them."""
@@ -109,6 +115,7 @@ def test_judge_without_a_reference_extrapolates_and_says_so():
 
 # ---------------------------------------------------------------- the presets' table
 
+@pytest.mark.fast
 def test_presets_are_those_of_the_committed_ladders():
     """A study has presets exactly when docs/accuracy/<study>.json exists: the three with a ladder and a target."""
     assert WITH_PRESETS == ("inflation", "collapse", "modes")
@@ -118,6 +125,7 @@ def test_presets_are_those_of_the_committed_ladders():
         presets.preset_settings("buckling", "draft")
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("study", WITH_PRESETS)
 def test_presets_are_read_from_the_measured_ladder(study):
     """Each preset's settings are those docs/accuracy/<study>.json (written by the ladder) chose among its
@@ -143,6 +151,7 @@ def test_presets_are_read_from_the_measured_ladder(study):
         assert block["measured_on"] == measured["source"] and default["label"] in block["estimate_source"]
 
 
+@pytest.mark.fast
 def test_summary_states_preset_estimate_and_cost(tmp_path):
     """A draft inflation run's summary says its preset, an error estimate that bounds its true error against
     the 1D solution (the estimate is 2x the error measured on this very scene, so the ratio is 2), and its cost."""
@@ -224,6 +233,7 @@ def test_standard_estimate_brackets_the_error_on_other_shells(tmp_path, study, s
     assert 1.0 <= summary["accuracy"]["error_estimate"] / true <= 20.0, (true, summary["accuracy"])
 
 
+@pytest.mark.fast
 def test_no_estimate_for_a_thinner_shell():
     """A shell thinner than the measured one gets no estimate, with the reason (a coarse mesh can be far worse)."""
     scene = load_scene(RUNS / "inflation.toml", ["solver.accuracy='standard'", "geometry.outer_radius=1.01e-6",

@@ -19,6 +19,8 @@ from workbench.references.bubble import (
     thin_shell_frequency,
 )
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 # The thesis shell (mu = 20 MPa, nu = 0.48, rho = 1100, 1 um, 2 % thick) with air and water.
 IN_WATER = BubbleShell(1e-6, 1.02e-6, 20e6, 0.48, 1100.0, gas_index=1.095, ambient_pressure=101325.0,
                        liquid_density=1000.0)

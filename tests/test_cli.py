@@ -20,6 +20,7 @@ def _bad_scenes():
     yield "broken TOML", GOOD.replace("[load]", "[load"), "line"
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("subcommand", ["check", "run"])
 @pytest.mark.parametrize("label, text, field", list(_bad_scenes()), ids=[case[0] for case in _bad_scenes()])
 def test_bad_scene_is_rejected_with_the_field_named(tmp_path, subcommand, label, text, field):
@@ -38,6 +39,7 @@ def test_bad_scene_is_rejected_with_the_field_named(tmp_path, subcommand, label,
     assert not out.exists()
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("args, field", [
     (["--set", "material.poison_ratio=0.4"], "material.poisson_ratio"),
     (["--set", "material.density=-1"], "material.density"),
@@ -48,11 +50,13 @@ def test_bad_override_is_rejected(args, field):
     assert result.returncode == 2 and field in result.stderr
 
 
+@pytest.mark.fast
 def test_missing_scene_file():
     result = command(["check", str(REPO / "runs" / "no_such_scene.toml")])
     assert result.returncode == 2 and "no_such_scene.toml" in result.stderr
 
 
+@pytest.mark.fast
 def test_check_reports_derived_values():
     """check states the nondimensional numbers a run will be stated in."""
     result = command(["check", str(HEADLINE)])
@@ -76,6 +80,7 @@ def test_rerun_moves_the_previous_run_aside(tmp_path):
     assert expected <= {p.name for p in out.iterdir()}
 
 
+@pytest.mark.fast
 def test_readme_carries_the_scene_reference():
     """The README's Scene reference is generated from the schema, so it cannot drift from it."""
     from workbench.core.scene_docs import reference_markdown

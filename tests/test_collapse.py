@@ -57,6 +57,7 @@ def test_energy_is_conserved_with_rho_inf_one(tmp_path):
     assert summary["error"]["radial_1d"]["period"] < 2e-3
 
 
+@pytest.mark.fast
 def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
     """A time step whose Newton solve cannot converge stops the run: reason, time, advice; no results.
 

@@ -25,6 +25,8 @@ from workbench.references.breathing import (
 from workbench.references.radial import nonlinear_inflation
 from workbench.references.radial_dynamics import radial_grid, radial_collapse, resolution_study, static_inflation
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 HEADLINE = dict(outer_ratio=1.02, nu=0.48)  # the thesis's collapse case
 
 

@@ -96,6 +96,7 @@ def test_bubble_in_water_breathing_frequency(tmp_path):
     assert hz == pytest.approx(results["breathing_frequency"] / (2 * math.pi * summary["nondimensional"]["time_scale_s"]))
 
 
+@pytest.mark.fast
 def test_effect_a_study_does_not_simulate_is_refused():
     """`workbench check` refuses a declared effect the study does not simulate, and ultrasound without a liquid."""
     result = command(["check", str(HEADLINE), "--set", "liquid.density=1000"])

@@ -10,6 +10,8 @@ import dolfinx.mesh
 from forms.material import NeoHookean
 from forms.parameters import beta_from_poisson
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 
 def evaluate(expr) -> np.ndarray:
     """Value of a constant UFL expression (evaluated at one point of a one-cell mesh)."""

@@ -160,6 +160,7 @@ def test_full_shell_with_an_imperfection_buckles_and_is_flagged(tmp_path):
     assert rms[0] == pytest.approx(h["inner_spread"][0], rel=1e-2)  # at release it is all the seeded degree
 
 
+@pytest.mark.fast
 def test_imperfection_keys_are_checked_before_meshing():
     """An odd-degree imperfection on an octant (not symmetric about z = 0) and one on the open shell are refused in one line."""
     from workbench.core.scene import SceneError, load_scene

@@ -24,6 +24,7 @@ def _beta(nu: float) -> float:
     return nu / (1 - 2 * nu)
 
 
+@pytest.mark.fast
 def test_references_approach_the_incompressible_closed_forms_as_one_over_beta():
     """The 1D radial solution and the root of det M stay valid at beta ~ 2500 and beyond: their distance to the
     incompressible closed forms (derived independently) falls exactly as 1/beta, so beta x distance is the same
@@ -41,6 +42,7 @@ def test_references_approach_the_incompressible_closed_forms_as_one_over_beta():
         assert abs(values[0]) > 0.01, (key, values)  # a real 1/beta term, not a zero difference
 
 
+@pytest.mark.fast
 def test_shooting_reference_survives_beta_2500():
     """The thesis-ODE shooting (an independent route to the 1D solution) used to overflow at nu = 0.4999 in its
     inner-slope bracket (a float power of -5000); it now agrees with the solve_bvp route there."""
@@ -50,6 +52,7 @@ def test_shooting_reference_survives_beta_2500():
     assert shooting.outer_displacement == pytest.approx(bvp.outer_displacement, rel=1e-8)
 
 
+@pytest.mark.fast
 def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
     """The closed-form pressure is the integral of the radial equilibrium: check it against a quadrature of
     2 (lam^2 - lam^-4)/r dr over the deformed shell at one stretch (a sign or power slip would show)."""
@@ -67,6 +70,7 @@ def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
     assert inner == pytest.approx(stretch - 1, rel=1e-10)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("nu, expected", [(0.48, "displacement"), (0.49, "displacement"), (0.495, "mixed"), (0.4999, "mixed")])
 def test_auto_formulation_follows_nu(nu, expected):
     """solver.formulation = "auto" keeps the displacement form for the headline nu = 0.48 (its numbers must not
@@ -80,6 +84,7 @@ def test_auto_formulation_follows_nu(nu, expected):
     assert mixed.formulation(forced) == "displacement"
 
 
+@pytest.mark.fast
 def test_studies_without_the_mixed_form_refuse_it_before_meshing():
     """A collapse at nu = 0.4999 would resolve to the mixed form, which the collapse study does not have: a
     one-line error naming solver.formulation and the Poisson ratio, exit 2 (no mesh, no output)."""

@@ -118,6 +118,7 @@ def test_convergence_rate_against_lame(degree, expected_rate):
     assert errors[-1] < (5e-3 if degree == 1 else 1e-4)
 
 
+@pytest.mark.fast
 def test_failed_solve_is_reported_not_written(tmp_path):
     """A Newton solve that cannot converge stops the run with a reason; no results are written."""
     summary = run_in_process(tmp_path, ["solver.max_iterations=1", "study.max_cutbacks=1", "study.load_steps=1"])
@@ -127,6 +128,7 @@ def test_failed_solve_is_reported_not_written(tmp_path):
     assert "study.load_steps" in summary["failure"]
 
 
+@pytest.mark.fast
 def test_above_limit_pressure_is_refused_before_meshing():
     """Pressure control past the limit pressure has no solution; check says so with the limit's value."""
     p_max, _ = radial.limit_pressure(1.02, 0.48)

@@ -12,6 +12,8 @@ from geometry.layered_shell import automatic_layers, build_layered_shell
 from geometry.shell import GROUPS
 from workbench.fem import compat
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 
 @pytest.mark.parametrize("layers", [1, 3])
 def test_layered_octant_has_the_shell_volume_and_face_areas(layers):

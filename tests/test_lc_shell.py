@@ -34,6 +34,7 @@ def scipy_radau(p: lc_shell.LCShell, end: float, x0: float, t_eval: np.ndarray |
                      jac=lambda t, y: lc_shell.rhs_jacobian(p, t, y), t_eval=t_eval, dense_output=t_eval is None)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("equation", lc_shell.EQUATIONS)
 def test_linearisation_of_the_ode_gives_the_closed_forms(equation):
     """omega_0^2 and 2 gamma_d of (4.51)-(4.55) must be what a finite-difference linearisation of the ODE
@@ -55,6 +56,7 @@ def test_linearisation_of_the_ode_gives_the_closed_forms(equation):
         assert abs(lc_shell.natural_frequency(p) / literal - 1) > 3e-4
 
 
+@pytest.mark.fast
 def test_corrected_equation_differs_from_the_thesis_and_conserves_energy():
     """The two corrections are real: alpha_4 = 0.0826 Pa s (MBBA) raises gamma_d of the Fig 4.2 set by 45 %;
     and only the corrected splay sign conserves the physical energy (kinetic + gas + surface + splay (4.31) +
@@ -73,6 +75,7 @@ def test_corrected_equation_differs_from_the_thesis_and_conserves_energy():
     assert drift["thesis"] > 1e-2
 
 
+@pytest.mark.fast
 def test_petsc_ts_matches_scipy_radau_on_the_same_rhs():
     """The study's TSROSW integration of the forced Fig 4.2 motion (60 % radius swings) must follow an
     independent integrator to 1e-6 R_o1 over 5 forcing periods; a wrong Jacobian, scaling or step control shows."""
@@ -84,6 +87,7 @@ def test_petsc_ts_matches_scipy_radau_on_the_same_rhs():
     assert motion.r1.max() / p.inner_radius - 1 > 0.4  # the comparison is over a large, nonlinear motion
 
 
+@pytest.mark.fast
 def test_weak_forcing_follows_the_closed_form_linear_response():
     """At P_A = 10 Pa the ODE must follow the closed-form linear oscillator (4.49) from rest, sign of the
     forcing included ((4.50) prints +P(t), which would be the mirror image): difference <= 1e-3 of the amplitude."""
@@ -99,6 +103,7 @@ def test_weak_forcing_follows_the_closed_form_linear_response():
     assert np.max(np.abs(linear_ode.y[0] - linear)) < 1e-6 * np.max(np.abs(linear))
 
 
+@pytest.mark.fast
 def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     """Acceptance: for the Fig 4.2 set the reported f_0 and t_relax are the closed forms, and the nonlinear
     free decay from 1e-3 gives the frequency within 0.5 % of f_0 (0.05 % of the damped linear frequency)
@@ -124,6 +129,7 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     assert (out / "free_decay.csv").exists() and (out / "lc_forced.png").exists() and (out / "lc_free_decay.png").exists()
 
 
+@pytest.mark.fast
 def test_corrected_study_decays_at_its_own_rate(tmp_path):
     """The corrected equation's ODE (alpha_4 kept) must decay at its own gamma_d, 45 % above the thesis's,
     so the difference between the variants is in the nonlinear model, not only in a formula."""
@@ -134,6 +140,7 @@ def test_corrected_study_decays_at_its_own_rate(tmp_path):
     assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 0.01
 
 
+@pytest.mark.fast
 def test_vanishing_shell_is_rayleigh_plesset_with_surface_tension(tmp_path):
     """K_1 = 0, alpha = 0 and a 1e-6 nm shell: the ODE must be the Rayleigh-Plesset equation with surface
     tension gamma_1 + gamma_2 (checked at arbitrary states), f_0 Minnaert's with surface tension, and the
@@ -155,6 +162,7 @@ def test_vanishing_shell_is_rayleigh_plesset_with_surface_tension(tmp_path):
     assert summary["results"]["free_decay_rate"] == pytest.approx(gamma, rel=0.01)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("equation", lc_shell.EQUATIONS)
 def test_equilibrium_without_forcing_stays_put(tmp_path, equation):
     """P_A = 0 from R_o1 at rest: the radius must stay at R_o1 (to 1e-9; rounding gives 5e-11), which holds
@@ -171,6 +179,7 @@ def test_equilibrium_without_forcing_stays_put(tmp_path, equation):
     assert abs(mismatch) / lc_shell.stiffness(p) > 1e-4  # the rest-radius shift the other sign would give
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("sets, key", [
     (["geometry.inner_radius=1e-6"], "geometry.outer_radius"),
     (["material.leslie_viscosity=-0.01"], "material.leslie_viscosity"),
@@ -192,6 +201,7 @@ def test_bad_parameters_are_refused_naming_the_key(sets, key):
     assert key in str(error.value) and "\n" not in str(error.value)
 
 
+@pytest.mark.fast
 def test_missing_gas_table_exits_2_without_traceback(tmp_path):
     """The command line must refuse a scene without [gas] with exit status 2 and a message naming [gas]."""
     text = SCENE.read_text().replace("[gas]\npolytropic_index = 1.095  # 1; kappa\n", "")
@@ -202,6 +212,7 @@ def test_missing_gas_table_exits_2_without_traceback(tmp_path):
     assert "[gas]" in result.stderr and "Traceback" not in result.stderr
 
 
+@pytest.mark.fast
 def test_forcing_that_collapses_the_bubble_fails_cleanly(tmp_path):
     """P_A = 3 MPa drives R_1 below study.min_radius_ratio: a StudyFailure (exit 1), converged false, a
     message saying what happened and what to change, and no results (no NaN) in the summary."""
@@ -221,6 +232,7 @@ def test_two_ranks_give_the_serial_summary(tmp_path):
         assert parallel[key] == (pytest.approx(value, rel=1e-12) if isinstance(value, float) else value), key
 
 
+@pytest.mark.fast
 def test_trends_scene_writes_figures_4_3_to_4_7(tmp_path):
     """Figs 4.3-4.7: one CSV and PNG each; the base values equal the Fig 4.2 study's; directions as the thesis
     states them (t_relax down with alpha and thickness, barely up with rho_S; f_0 up with gamma, barely down
@@ -244,6 +256,7 @@ def test_trends_scene_writes_figures_4_3_to_4_7(tmp_path):
     assert json.loads((out / "summary.json").read_text())["converged"] is True
 
 
+@pytest.mark.fast
 def test_damped_cosine_fit_recovers_known_values():
     """The free-decay fit must recover the frequency and decay rate of an exact damped cosine sampled at
     uneven (adaptive-step-like) times to 1e-8, from a start guess made from the data alone."""
@@ -255,6 +268,7 @@ def test_damped_cosine_fit_recovers_known_values():
     assert fit["decay_rate"] == pytest.approx(0.3, rel=1e-8)
 
 
+@pytest.mark.fast
 def test_without_surface_tension_and_ultrasound(tmp_path):
     """[surface_tension] and [ultrasound] are optional: absent, the tensions are zero and only the free decay
     runs (its range gives max/min radius); f_0 is the closed form with gamma = 0 and the fit agrees with it."""

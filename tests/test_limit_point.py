@@ -87,6 +87,7 @@ def test_volume_control_on_two_ranks_gives_the_serial_limit_point(tmp_path):
     assert summaries[1]["error"]["radial_1d"]["limit_pressure_ratio"] < 1e-4
 
 
+@pytest.mark.fast
 def test_pressure_above_the_limit_says_how_to_go_past_it():
     """Pressure control above p_max is refused before meshing (exit 2) naming the limit, its value and the remedy."""
     p_max, stretch = radial.limit_pressure(*SHELL)
@@ -97,6 +98,7 @@ def test_pressure_above_the_limit_says_how_to_go_past_it():
     assert 'study.control = "volume"' in message and "study.target_stretch" in message
 
 
+@pytest.mark.fast
 def test_newton_failure_near_the_limit_says_the_limit_was_reached(tmp_path):
     """A pressure-controlled ramp that fails at 99.9 % of p_max stops (converged false) saying so, with the remedy.
 
@@ -112,6 +114,7 @@ def test_newton_failure_near_the_limit_says_the_limit_was_reached(tmp_path):
     assert_finite_outputs(tmp_path / "out")
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("sets, field", [
     (["load.inner_pressure=1e5"], "load.inner_pressure"),
     (["solver.linear_solver=gmres-gamg"], "solver.linear_solver"),
@@ -125,6 +128,7 @@ def test_volume_control_refuses_what_it_cannot_honour(sets, field):
     assert result.returncode == 2 and field in result.stderr
 
 
+@pytest.mark.fast
 def test_target_stretch_belongs_to_volume_control():
     """study.target_stretch is required by volume control and refused under pressure control (one-line errors)."""
     result = command(["check", str(LIMIT_POINT), "--set", "study.control=pressure", "--set", "load.inner_pressure=1e5"])

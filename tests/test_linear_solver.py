@@ -8,6 +8,8 @@ from petsc4py import PETSc
 
 from workbench.solvers.newton import MUMPS_ORDERINGS, LinearSolver
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 
 def _laplacian(n: int) -> PETSc.Mat:
     """The 5-point Laplacian on an n x n grid (serial), a matrix every ordering can factor."""

@@ -36,6 +36,7 @@ def test_thesis_shell_has_many_modes_below_breathing(tmp_path):
     assert results["modes_below_breathing"] > 20  # 36 measured in the octant's symmetric subspace
 
 
+@pytest.mark.fast
 def test_harmonic_fit_recognises_degree_and_family():
     """A pure radial Y_3^1 field and a pure toroidal n = 2 field are classified as such."""
     rng = np.random.default_rng(3)
@@ -49,6 +50,7 @@ def test_harmonic_fit_recognises_degree_and_family():
     assert basis.shares(rotation_like)[("torsional", 2)] > 0.999
 
 
+@pytest.mark.fast
 def test_mirroring_keeps_symmetric_fields_symmetric():
     """The octant's mirror images of a symmetric field are the field itself on the other octants."""
     points = np.abs(np.random.default_rng(1).standard_normal((50, 3)))

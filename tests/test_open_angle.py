@@ -18,6 +18,7 @@ EQUILIBRATED = REPO / "runs" / "open_angle_equilibrated.toml"
 COARSE = ["geometry.mesh_size=1e-7", "study.load_steps=3"]
 
 
+@pytest.mark.fast
 def test_rim_traction_without_support_is_refused(tmp_path):
     """A rim tension alone pulls the shell along -z: with load.support = none no static solution exists.
 
@@ -33,6 +34,7 @@ def test_rim_traction_without_support_is_refused(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.fast
 def test_closed_form_resultant_of_the_rim_tension():
     """F_z = -pi t (Y_O^2 - 1) sin^2 Theta_op for the rim tension; the self-equilibrated rim balances the pressure.
 
@@ -49,7 +51,7 @@ def test_closed_form_resultant_of_the_rim_tension():
     assert not open_angle.needs_support(equilibrated)
 
 
-@pytest.mark.parametrize("rim_angle", [2 * math.pi / 3, math.pi / 3])
+@pytest.mark.parametrize("rim_angle", [pytest.param(2 * math.pi / 3, marks=pytest.mark.fast), math.pi / 3])
 def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_angle):
     """Acceptance: the open shell with the removed cap's traction reproduces the full-shell inflation (< 0.5 %).
 

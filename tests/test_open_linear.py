@@ -7,6 +7,8 @@ import pytest
 
 from workbench.references import open_linear
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 BETA = 12.0
 
 

@@ -16,6 +16,8 @@ from workbench.references.radial import (
     nonlinear_inflation,
 )
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 HEADLINE = dict(p_hat=0.01, outer_ratio=1.02, nu=0.48)  # the thesis's inflation case
 
 

@@ -11,6 +11,8 @@ from workbench.core.scene import DERIVED, EFFECTS, SceneError, load_scene, scene
 from workbench.core.scene_docs import reference_markdown
 from workbench.core.schema import Bound
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 REPO = Path(__file__).resolve().parents[1]
 
 VALID = {

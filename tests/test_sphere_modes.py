@@ -29,6 +29,8 @@ from workbench.references.sphere_modes import (
     zoelly_buckling_pressure,
 )
 
+pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
+
 THESIS = dict(outer_ratio=1.02, nu=0.48)
 
 

@@ -89,6 +89,7 @@ def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path):
         assert row["error.linear.breathing_frequency"] < 2e-3
 
 
+@pytest.mark.fast
 def test_a_bad_case_is_refused_before_any_case_runs(tmp_path):
     """Every case is validated first: a bad value in the grid exits 2 naming the case and key, and runs nothing."""
     sweep_file = tmp_path / "bad.toml"
@@ -103,6 +104,7 @@ def test_a_bad_case_is_refused_before_any_case_runs(tmp_path):
     assert result.returncode == 2 and "equal lengths" in result.stderr
 
 
+@pytest.mark.fast
 def test_sweep_poisson_cases_are_the_acceptance_values():
     """runs/sweep_poisson.toml sweeps the modes study over nu = 0.3, 0.4, 0.45, 0.48, 0.49 (the issue's list)."""
     from workbench.core.sweep import load_sweep
@@ -112,6 +114,7 @@ def test_sweep_poisson_cases_are_the_acceptance_values():
     assert {case.scene.study.type for case in sweep.cases} == {"modes"}
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("name", ["trend_shear_modulus", "trend_thickness", "trend_poisson"])
 def test_trend_sweeps_pair_each_collapse_with_a_stress_free_modes_case(name):
     """Each trend point is a collapse from p = 0.01 mu and a modes case of the stress-free shell, same material.

@@ -1,0 +1,49 @@
+"""Fast tier: the inflation study on a coarse mesh against the independent 1D solution, serial and on 2 ranks."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import HEADLINE, command
+
+#: In-plane 0.15 R_I: 3813 DOFs, against 12330 at the headline's automatic 0.08 R_I.
+COARSE = ["geometry.mesh_size=1.5e-7", "output.plots=false", "output.fields=false"]
+
+
+def _run(out, ranks: int) -> dict:
+    args = ["run", str(HEADLINE), "--out", str(out), "--quiet"]
+    for item in COARSE:
+        args += ["--set", item]
+    result = command(args, ranks=ranks)
+    assert result.returncode == 0, result.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory) -> dict:
+    return _run(tmp_path_factory.mktemp("inflation") / "n1", ranks=1)
+
+
+@pytest.mark.fast
+def test_coarse_inflation_matches_nonlinear_1d(serial):
+    """p/mu = 0.01 on the thesis shell: the 3D displacements are the 1D nonlinear solution's (2.98)-(2.100).
+
+    Measured at h = 0.15 R_I: 1.06e-4 on both faces (6.6e-6 at the headline's 0.08 R_I), so 1e-3 is
+    asserted. The linear theory (2.117) is 26 % off at this load; the band pins that the load is not small.
+    """
+    assert serial["converged"] is True
+    for key in ("inner_radial_displacement", "outer_radial_displacement"):
+        assert serial["error"]["radial_1d"][key] < 1e-3
+        assert 0.2 < serial["error"]["linear"][key] < 0.3
+
+
+@pytest.mark.fast
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_coarse_inflation(tmp_path, serial):
+    """mpirun -n 2 gives every serial result to 1e-9 (measured: 1e-13 at most, on the spread), on the same DOFs."""
+    parallel = _run(tmp_path / "n2", ranks=2)
+    assert parallel["ranks"] == 2 and parallel["dofs"] == serial["dofs"]
+    for key, value in serial["results"].items():
+        assert parallel["results"][key] == pytest.approx(value, rel=1e-9, abs=1e-15), key

@@ -1,0 +1,27 @@
+"""Fast tier: the modes study on a coarse mesh against the exact breathing root of det M (2.154)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from conftest import REPO, run_in_process
+
+MODES = REPO / "runs" / "modes.toml"
+
+
+@pytest.mark.fast
+def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
+    """runs/modes.toml at h = 0.15 R_I, six eigenpairs around the breathing estimate.
+
+    The breathing mode, found by its shape (n = 0, radial participation ~1) among bending modes, is
+    within 4e-4 of the root of det M: measured 4.1e-5 at this mesh (1.9e-6 at 0.08 R_I).
+    """
+    summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.modes=6"], MODES)
+    results = summary["results"]
+    assert summary["error"]["linear"]["breathing_frequency"] < 4e-4
+    breathing = results["modes"][results["breathing_mode_index"]]
+    assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
+    assert breathing["radial_participation"] > 0.99
+    assert results["breathing_collapse_time"] == pytest.approx(math.pi / (2 * results["breathing_frequency"]), rel=1e-12)
