@@ -158,9 +158,9 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     within 2 % (measured 0.1 % at resonance); off resonance it is several
     times smaller, so the check follows the resonance curve.
     """
-    from workbench.references.bubble import breathing_frequency, forced_response
     from workbench.core.scene import load_scene
-    from workbench.fem.effects import bubble_reference
+    from workbench.core.spherical import bubble_reference
+    from workbench.references.bubble import breathing_frequency, forced_response
 
     water = ["liquid.viscosity=1e-3", "load.inner_pressure=0", "ultrasound.amplitude=1000"]
     bubble = bubble_reference(load_scene(BUBBLE, water + ["ultrasound.frequency=1e6"]))

@@ -75,13 +75,13 @@ def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
 def test_auto_formulation_follows_nu(nu, expected):
     """solver.formulation = "auto" keeps the displacement form for the headline nu = 0.48 (its numbers must not
     change) and switches to the mixed form from nu = 0.495 up; an explicit choice wins."""
-    from workbench.solvers import mixed
+    from workbench.core.model import formulation
     from workbench.core.scene import load_scene
 
     scene = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}"])
-    assert mixed.formulation(scene) == expected
+    assert formulation(scene) == expected
     forced = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}", 'solver.formulation="displacement"'])
-    assert mixed.formulation(forced) == "displacement"
+    assert formulation(forced) == "displacement"
 
 
 @pytest.mark.fast
@@ -161,13 +161,14 @@ def test_mixed_inertia_count_is_the_eigenvalue_count():
     eigenpairs nearest sigma/2 reach past sigma)."""
     from mpi4py import MPI
 
+    from workbench.core.model import resolve
+    from workbench.core.scene import load_scene
+    from workbench.fem.problem import build
     from workbench.solvers import mixed
     from workbench.solvers.eigen import count_below, solve_eigenproblem
-    from workbench.core.scene import load_scene
-    from workbench.studies import inflation
 
     scene = load_scene(HARD / "incompressible_modes.toml", ["geometry.mesh_size=2.5e-7"])
-    problem = inflation.setup(scene, MPI.COMM_WORLD, lambda message: None)
+    problem = build(resolve(scene), MPI.COMM_WORLD, lambda message: None)
     K, M = mixed.modal_matrices(problem.disc, problem.pressure_field, (problem.material,), problem.material,
                                 problem.disc.bcs)
     sigma = breathing.breathing_frequency(RATIO, scene.material.poisson_ratio) ** 2

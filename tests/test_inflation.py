@@ -8,11 +8,12 @@ import ufl
 from mpi4py import MPI
 
 from conftest import HEADLINE, command, run_in_process, summaries_serial_and_two_ranks
-from workbench.fem import compat
+from workbench.core.model import resolve
 from workbench.core.outputs import Log
-from workbench.references import radial
 from workbench.core.scene import load_scene
-from workbench.studies import inflation
+from workbench.fem import compat
+from workbench.fem.problem import build
+from workbench.references import radial
 
 
 def test_headline_case_matches_nonlinear_1d(tmp_path):
@@ -83,7 +84,7 @@ def _lame_l2_error(outer_ratio: float, degree: int, mesh_size: float, p_hat: flo
         "material.poisson_ratio=0.3",
         "study.load_steps=1",
     ])
-    problem = inflation.setup(scene, MPI.COMM_WORLD, Log(MPI.COMM_WORLD, quiet=True))
+    problem = build(resolve(scene), MPI.COMM_WORLD, Log(MPI.COMM_WORLD, quiet=True))
     problem.ramp(Log(MPI.COMM_WORLD, quiet=True))
     beta = scene.material.beta
     Y_O3 = outer_ratio ** 3

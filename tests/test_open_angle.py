@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
-from workbench.references import radial
+from workbench.core import checks
 from workbench.core.scene import load_scene
-from workbench.studies import open_angle
+from workbench.references import radial
 
 TRACTION = REPO / "runs" / "open_angle.toml"
 EQUILIBRATED = REPO / "runs" / "open_angle_equilibrated.toml"
@@ -43,12 +43,12 @@ def test_closed_form_resultant_of_the_rim_tension():
     nominal one) leaves a resultant of order p y(1)^2 - p, here 12 % of the load.
     """
     scene = load_scene(TRACTION)
-    resultant = open_angle.axial_resultant(scene)
+    resultant = checks.axial_resultant(scene)
     assert resultant["rim"] == pytest.approx(-math.pi * 0.01 * (1.02 ** 2 - 1) * 0.75, rel=1e-12)
-    assert open_angle.needs_support(resultant)
-    equilibrated = open_angle.axial_resultant(load_scene(EQUILIBRATED))
+    assert checks.needs_support(resultant)
+    equilibrated = checks.axial_resultant(load_scene(EQUILIBRATED))
     assert abs(equilibrated["total"]) < 1e-6 * equilibrated["inner_pressure"]
-    assert not open_angle.needs_support(equilibrated)
+    assert not checks.needs_support(equilibrated)
 
 
 @pytest.mark.parametrize("rim_angle", [pytest.param(2 * math.pi / 3, marks=pytest.mark.fast), math.pi / 3])

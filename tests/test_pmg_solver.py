@@ -9,20 +9,21 @@ from petsc4py import PETSc
 
 from conftest import HEADLINE, summaries_serial_and_two_ranks
 from forms import residual
-from workbench.fem import compat
-from workbench.solvers.newton import MUMPS_ORDERINGS, LinearSolver, NewtonSettings, NewtonSolver, Timings, p1_interpolation
-from workbench.fem.measures import Measures
+from workbench.core.model import resolve
 from workbench.core.scene import load_scene
-from workbench.studies import inflation
+from workbench.fem import compat
+from workbench.fem.measures import Measures
+from workbench.fem.problem import ShellProblem, build
+from workbench.solvers.newton import MUMPS_ORDERINGS, LinearSolver, NewtonSettings, NewtonSolver, Timings, p1_interpolation
 
 #: The headline inflation on a coarse mesh (h = 0.15 R_I, one load step): a few thousand DOFs, seconds per run.
 COARSE = ["geometry.mesh_size=1.5e-7", "study.load_steps=1"]
 RESULTS = ("inner_radial_displacement", "outer_radial_displacement", "cavity_volume_ratio")
 
 
-def _problem(*overrides: str) -> inflation.InflationProblem:
+def _problem(*overrides: str) -> ShellProblem:
     scene = load_scene(HEADLINE, ["output.plots=false", "output.fields=false", *COARSE, *overrides])
-    return inflation.setup(scene, MPI.COMM_WORLD, lambda line: None)
+    return build(resolve(scene), MPI.COMM_WORLD, lambda line: None)
 
 
 def _ramped(*overrides: str):

@@ -11,7 +11,9 @@ which keeps true P2 cells.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
+from functools import cached_property
 from pathlib import Path
+from typing import Callable
 
 import h5py
 import numpy as np
@@ -148,3 +150,23 @@ class ModeWriter:
                     self._out.x.array[:] /= peak
                 xdmf.write_function(self._out, float(mode["index"]))
         return self.names
+
+
+class FieldSnapshot:
+    """The output fields of one state for the writers that share them (fields file, profile plots, tables):
+    the writer is made and the fields interpolated once, on first use (collective)."""
+
+    def __init__(self, make_writer: Callable[[], FieldWriter]):
+        self._make_writer = make_writer
+
+    @cached_property
+    def writer(self) -> FieldWriter:
+        return self._make_writer()
+
+    @cached_property
+    def functions(self) -> list:
+        return self.writer.functions()
+
+    def write(self) -> list[str]:
+        """The mesh and this state's fields at 'time' 0; the file names."""
+        return self.writer.write(0.0, self.functions)

@@ -29,8 +29,9 @@ from petsc4py import PETSc
 
 from workbench.fem import compat
 from workbench.fem.discretisation import Discretisation
-from workbench.solvers.eigen import count_below, solve_eigenproblem
+from workbench.fem.modal import modal_forms
 from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmonic
+from workbench.solvers.eigen import count_below, solve_eigenproblem
 
 MAX_DEGREE = 16
 #: Non-spherical RMS of the inner face, as a fraction of the initial inner displacement, that flags buckling.
@@ -127,8 +128,6 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     n = 1, left out of the verdict). The matrix inertia counts the eigenvalues below -1e-6 omega_reference^2;
     the CHECK_MODES lowest are computed by shift-invert on K + s M, s from the inertia so that it is positive
     definite, and classified by shape. Unstable: a deforming mode (n != 1) with omega^2 < 0."""
-    from workbench.studies.modes import modal_forms
-
     saved = disc.u.vector.copy()
     state.copy(disc.u.vector)
     compat.scatter_forward(disc.u)

@@ -1,4 +1,4 @@
-"""Plots in the spirit of the thesis's figures, with the references overlaid."""
+"""Plots in the spirit of the thesis's figures, with the references overlaid; titles from the model (nondimensional)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from workbench.core.model import Model  # noqa: E402
 from workbench.core.outputs import write_atomic  # noqa: E402
 from workbench.references import radial  # noqa: E402
 
@@ -43,12 +44,13 @@ def _save(fig, path: Path) -> str:
     return path.name
 
 
-def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonlinear) -> list[str]:
+def inflation_plots(directory: Path, model: Model, history, profile: dict, linear, nonlinear) -> list[str]:
     """Through-thickness profiles (Figs 2.6, 2.8, 2.9 and J) and, for an inner pressure alone, the load curve.
 
     ``linear`` is None for a scene with effects: its 1D reference ``nonlinear`` carries them."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
-    title = f"p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g}"
+    p_hat, nu, ratio = model.loads.inner_pressure, model.material.poisson_ratio, model.geometry.outer_ratio
+    title = f"p/mu = {p_hat:.4g}, nu = {nu}, R_O/R_I = {ratio:.4g}"
     panels = [
         (axes[0, 0], "R", profile["r"] - profile["R"], lambda s: (s.Y, s.y - s.Y),
          "reference radius R / R_I", "radial displacement (r - R) / R_I (Fig 2.6)"),
@@ -71,11 +73,10 @@ def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonl
         return names
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    p_hat = np.linspace(0, scene.pressure_ratio, 21)[1:]
-    nu, ratio = scene.material.poisson_ratio, scene.outer_ratio
-    ax.plot([0, *[radial.nonlinear_inflation(p, ratio, nu).inner_displacement for p in p_hat]], [0, *p_hat], "k-",
+    loads = np.linspace(0, p_hat, 21)[1:]
+    ax.plot([0, *[radial.nonlinear_inflation(p, ratio, nu).inner_displacement for p in loads]], [0, *loads], "k-",
             label="1D nonlinear")
-    ax.plot([0, *[radial.linear_inflation(p, ratio, nu).inner_displacement for p in p_hat]], [0, *p_hat], "--",
+    ax.plot([0, *[radial.linear_inflation(p, ratio, nu).inner_displacement for p in loads]], [0, *loads], "--",
             color="tab:red", label="linear (2.117)")
     ax.plot(history.column("inner_radial_displacement"), history.column("pressure_ratio"), "o", color="tab:blue",
             label="3D, converged steps")
@@ -88,7 +89,7 @@ def inflation_plots(directory: Path, scene, history, profile: dict, linear, nonl
     return names
 
 
-def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear_static) -> list[str]:
+def collapse_plots(directory: Path, model: Model, history, motion, linear: dict, linear_static) -> list[str]:
     """Inner and outer displacement against time (Figs 2.12-2.14) and the energy history; ``motion`` (1D) may be None."""
     t = history.column("time")
     omega = linear["breathing_frequency"]
@@ -110,9 +111,9 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
     axes[2].semilogy(t, history.column("inner_spread"), color="tab:purple")
     axes[2].set_ylabel("RMS non-spherical\n(r - R) / R_I, inner")
     axes[2].grid(alpha=0.3)
-    axes[2].set_xlabel(f"t / gamma  (gamma = sqrt(rho R_I^2 / mu) = {scene.time_scale:.4g} s)")
-    fig.suptitle(f"collapse from p/mu = {scene.pressure_ratio:.4g}, nu = {scene.material.poisson_ratio}, "
-                 f"R_O/R_I = {scene.outer_ratio:.4g}")
+    axes[2].set_xlabel(f"t / gamma  (gamma = sqrt(rho R_I^2 / mu) = {model.scales.time_s:.4g} s)")
+    fig.suptitle(f"collapse from p/mu = {model.loads.inner_pressure:.4g}, nu = {model.material.poisson_ratio}, "
+                 f"R_O/R_I = {model.geometry.outer_ratio:.4g}")
     names = [_save(fig, directory / "collapse.png")]
 
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -126,7 +127,7 @@ def collapse_plots(directory: Path, scene, history, motion, linear: dict, linear
     return names
 
 
-def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float, exact_groups: list[dict]) -> list[str]:
+def spectrum_plot(directory: Path, model: Model, modes: list[dict], omega_exact: float, exact_groups: list[dict]) -> list[str]:
     """omega against degree n, by kind (marker size: radial participation), exact values and breathing root marked."""
     fig, ax = plt.subplots(figsize=(8, 5))
     styles = {"spheroidal": ("o", "tab:blue"), "torsional": ("s", "tab:orange"), "rigid": ("x", "grey")}
@@ -142,14 +143,14 @@ def spectrum_plot(directory: Path, scene, modes: list[dict], omega_exact: float,
     ax.axhline(omega_exact, color="k", ls="--", lw=1, label=f"exact breathing root of det M, omega = {omega_exact:.5g}")
     ax.set_xlabel("spherical-harmonic degree n")
     ax.set_ylabel("omega  (time unit sqrt(rho R_I^2 / mu))")
-    ax.set_title(f"modes of nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g} ({scene.geometry.sector}); "
+    ax.set_title(f"modes of nu = {model.material.poisson_ratio}, R_O/R_I = {model.geometry.outer_ratio:.4g} ({model.geometry.sector}); "
                  f"marker size: radial participation", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return [_save(fig, directory / "spectrum.png")]
 
 
-def buckling_plot(directory: Path, scene, levels: list[dict], p_cr: float, p_zoelly: float) -> list[str]:
+def buckling_plot(directory: Path, model: Model, levels: list[dict], p_cr: float, p_zoelly: float) -> list[str]:
     """Lowest omega^2 of the tangent stiffness against the outer pressure, with Zoelly's value."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.plot([lv["pressure_ratio"] for lv in levels], [lv["lowest_omega_squared"] for lv in levels], "o-",
@@ -159,14 +160,14 @@ def buckling_plot(directory: Path, scene, levels: list[dict], p_cr: float, p_zoe
     ax.axvline(p_cr, color="k", ls=":", label=f"3D p_cr/mu = {p_cr:.4g}")
     ax.set_xlabel("outer pressure p / mu")
     ax.set_ylabel("lowest omega^2 (t in units of sqrt(rho R_I^2/mu))")
-    ax.set_title(f"buckling under external pressure: nu = {scene.material.poisson_ratio}, R_O/R_I = {scene.outer_ratio:.4g}",
+    ax.set_title(f"buckling under external pressure: nu = {model.material.poisson_ratio}, R_O/R_I = {model.geometry.outer_ratio:.4g}",
                  fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return [_save(fig, directory / "buckling.png")]
 
 
-def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> list[str]:
+def open_angle_plots(directory: Path, model: Model, table: np.ndarray, full_shell) -> list[str]:
     """theta - Theta, r - R and the Cauchy stresses along the meridian y = 0 against Theta (thesis ch. 3).
 
     ``table`` has the columns of ``workbench.fem.open_shell_fields.COLUMNS``; nodes are coloured by
@@ -174,7 +175,7 @@ def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> l
     inflation's inner and outer values, which a self-equilibrated shell must reproduce.
     """
     R, Theta, r, theta = table[:, 0], table[:, 1], table[:, 2], table[:, 3]
-    depth = (R - 1.0) / (scene.outer_ratio - 1.0)
+    depth = (R - 1.0) / model.geometry.thickness
     panels = [(theta - Theta, "theta - Theta (rad)", None), (r - R, "(r - R) / R_I", "u"),
               (table[:, 4], "tau_rr / mu", "tau_rr"), (table[:, 5], "tau_thth / mu", "tau_tt"),
               (table[:, 6], "tau_phph / mu", "tau_tt"), (table[:, 7], "tau_rth / mu", None)]
@@ -188,21 +189,21 @@ def open_angle_plots(directory: Path, scene, table: np.ndarray, full_shell) -> l
                 ax.axhline(ends[index], color="k", ls=style, lw=1,
                            label=f"full shell (1D), {'inner' if index == 0 else 'outer'} face")
             ax.legend(fontsize=7)
-        ax.axvline(np.degrees(scene.geometry.rim_angle), color="r", lw=0.8)
+        ax.axvline(np.degrees(model.geometry.rim_angle), color="r", lw=0.8)
         ax.set_xlabel("reference polar angle Theta (deg); red: the rim")
         ax.set_ylabel(label)
     fig.colorbar(points, ax=axes, label="(R - R_I) / (R_O - R_I)")
-    fig.suptitle(f"open shell, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, rim mode {scene.load.rim_mode}, "
-                 f"p/mu = {scene.pressure_ratio:.4g}, R_O/R_I = {scene.outer_ratio:.4g}")
+    fig.suptitle(f"open shell, Theta_op = {np.degrees(model.geometry.rim_angle):.1f} deg, rim mode {model.loads.rim_mode}, "
+                 f"p/mu = {model.loads.inner_pressure:.4g}, R_O/R_I = {model.geometry.outer_ratio:.4g}")
     return [_save(fig, directory / "open_angle_meridian.png")]
 
 
-def rupture_plot(directory: Path, scene, history) -> list[str]:
+def rupture_plot(directory: Path, model: Model, history) -> list[str]:
     """Rim polar angle and the energies against time after the release."""
     t = history.column("time")
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     top.plot(t, np.degrees(history.column("rim_polar_angle")), label="3D, mean over the rim")
-    top.axhline(np.degrees(scene.geometry.rim_angle), color="k", ls="--", lw=1, label="reference Theta_op")
+    top.axhline(np.degrees(model.geometry.rim_angle), color="k", ls="--", lw=1, label="reference Theta_op")
     top.set_ylabel("rim polar angle theta (deg)")
     top.legend()
     for key, label in (("kinetic_energy", "kinetic"), ("strain_energy", "strain"), ("total_energy", "total")):
@@ -210,19 +211,19 @@ def rupture_plot(directory: Path, scene, history) -> list[str]:
     bottom.set_xlabel("time t / gamma")
     bottom.set_ylabel("energy / (mu R_I^3)")
     bottom.legend()
-    fig.suptitle(f"rupture: open shell released at t = 0, Theta_op = {np.degrees(scene.geometry.rim_angle):.1f} deg, "
-                 f"rho_inf = {scene.study.rho_inf}")
+    fig.suptitle(f"rupture: open shell released at t = 0, Theta_op = {np.degrees(model.geometry.rim_angle):.1f} deg, "
+                 f"rho_inf = {model.numerics.time.rho_inf}")
     return [_save(fig, directory / "rupture.png")]
 
 
-def pressure_volume_plot(directory: Path, scene, history, limit: tuple[float, float] | None,
+def pressure_volume_plot(directory: Path, model: Model, history, limit: tuple[float, float] | None,
                          limit_1d: tuple[float, float]) -> list[str]:
     """The volume-controlled pressure-stretch curve with the 1D one and both limit points (pressure_volume.png)."""
     stretch = history.column("inner_stretch")
     order = np.argsort(stretch)
     fine = np.linspace(1.0, stretch.max(), 200)
     fig, ax = plt.subplots(figsize=(7, 5))
-    ax.plot(fine, radial.inflation_pressures(fine, scene.outer_ratio, scene.material.poisson_ratio), "-",
+    ax.plot(fine, radial.inflation_pressures(fine, model.geometry.outer_ratio, model.material.poisson_ratio), "-",
             color="tab:orange", label="1D nonlinear (scipy, displacement control)")
     ax.plot(stretch[order], history.column("pressure_ratio")[order], "o", ms=4, color="tab:blue",
             label="3D, volume control")
@@ -233,6 +234,6 @@ def pressure_volume_plot(directory: Path, scene, history, limit: tuple[float, fl
     ax.set_ylabel("p / mu")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"R_O/R_I = {scene.outer_ratio:.4g}, nu = {scene.material.poisson_ratio}: pressure-volume curve",
+    ax.set_title(f"R_O/R_I = {model.geometry.outer_ratio:.4g}, nu = {model.material.poisson_ratio}: pressure-volume curve",
                  fontsize=9)
     return [_save(fig, directory / "pressure_volume.png")]

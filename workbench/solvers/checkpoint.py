@@ -26,9 +26,9 @@ import numpy as np
 from mpi4py import MPI
 from scipy.spatial import cKDTree
 
-from workbench.solvers.dynamics import DynamicsState, Elastodynamics
 from workbench.core.failures import Interrupted, StudyFailure
 from workbench.core.outputs import to_json, write_atomic
+from workbench.solvers.dynamics import DynamicsState, Elastodynamics
 
 DIRECTORY = "checkpoint"
 LATEST = "latest.json"
@@ -156,18 +156,17 @@ class Checkpointing:
         history.restore(state.step)
         return writer.resume(state.time, state.step) if writer else []
 
-    def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None,
-                  writer, history, every: int) -> int:
-        """Run the time loop under these checkpoints; the field file is closed however it ends, and the last
-        state gets a snapshot when ``every`` (snapshot interval) did not land on it. Returns the step count."""
+    def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None, snapshots) -> int:
+        """Run the time loop under these checkpoints; the field series (``snapshots``, a
+        workbench.post.recorders.Snapshots) gets the last state and is closed however the loop ends. Returns the
+        step count."""
         try:
             with self:
                 steps = dynamics.run(on_step, hint, resume=resume, track=self.enabled)
-        finally:
-            if writer:
-                writer.close()
-        if writer and every and steps % every:
-            writer.append(history.rows[-1]["time"])
+        except BaseException:
+            snapshots.close()
+            raise
+        snapshots.finish(steps)
         return steps
 
     def _request_stop(self, signum, frame) -> None:

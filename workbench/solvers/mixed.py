@@ -1,7 +1,7 @@
 """The mixed displacement-pressure formulation (forms/incompressible.py) for nu near 1/2.
 
 ``solver.formulation = "auto"`` resolves to ``"mixed"`` for nu >= MIXED_FROM_POISSON
-and to ``"displacement"`` below it, so the headline nu = 0.48 cases keep the
+and to ``"displacement"`` below it (workbench.core.formulation), so the headline nu = 0.48 cases keep the
 displacement formulation and their numbers. The pressure lives in
 PRESSURE_ELEMENT (with P2 displacements the Taylor-Hood pair, inf-sup stable);
 the unknowns are solved as one block system [u, s] (DOLFINx block assembly,
@@ -29,37 +29,6 @@ MIXED_FROM_POISSON = 0.495
 #: linear through the thickness, as in bending; a P0 pressure drops that part of the volumetric energy and makes
 #: bending too soft (measured: n = 8 spheroidal mode 4.5e-2 low at nu = 0.48, against 1.3e-3 with P1).
 PRESSURE_ELEMENT = ("Lagrange", 1)
-
-
-def formulation(scene) -> str:
-    """``displacement`` or ``mixed``: the scene's solver.formulation with ``auto`` resolved by nu."""
-    nu = scene.material.poisson_ratio
-    if nu is None:  # no neo-Hookean solid (the liquid-crystal model)
-        return "displacement"
-    if scene.solver.formulation != "auto":
-        return scene.solver.formulation
-    return "mixed" if nu >= MIXED_FROM_POISSON else "displacement"
-
-
-def refuse_unsupported(scene, supported: bool) -> None:
-    """A one-line ValueError when the scene resolves to the mixed form and the study (or its options) lacks it."""
-    if formulation(scene) != "mixed":
-        return
-    why = (f"solver.formulation = \"auto\" chooses it for material.poisson_ratio = {scene.material.poisson_ratio} "
-           f">= {MIXED_FROM_POISSON}" if scene.solver.formulation == "auto" else "solver.formulation = \"mixed\"")
-    if not supported:
-        raise ValueError(f"{scene.source}: solver.formulation: study {scene.study.type!r} has no mixed displacement-pressure form "
-                         f"({why}); it is in the inflation and modes studies; set solver.formulation = "
-                         f"\"displacement\" (locks as nu -> 1/2) or lower material.poisson_ratio below {MIXED_FROM_POISSON}")
-    if scene.effects_active:
-        raise ValueError(f"{scene.source}: solver.formulation: the mixed form ({why}) is built for the bare shell; "
-                         f"{', '.join(f'[{n}]' for n in scene.effects_active)} need solver.formulation = \"displacement\"")
-    if scene.solver.element_degree != 2:
-        raise ValueError(f"{scene.source}: solver.element_degree: the mixed form ({why}) pairs P2 displacements with a "
-                         f"P1 pressure (P1/P1 is not inf-sup stable); use 2, or solver.formulation = \"displacement\"")
-    if scene.solver.linear_solver not in ("mumps", "superlu_dist"):
-        raise ValueError(f"{scene.source}: solver.linear_solver: the mixed form ({why}) is a saddle-point system for a direct solve; use \"mumps\" or "
-                         f"\"superlu_dist\", or solver.formulation = \"displacement\"")
 
 
 @dataclass

@@ -18,20 +18,36 @@ assembled as one sparse matrix (the pressure's row and column dense, owned
 by the last rank) and factorised by the scene's direct solver; eliminating p
 through K^-1 instead would divide by K's vanishing eigenvalue.
 
+The limit point, the largest pressure of a traced p(s) (s = (V/V_0)^(1/3),
+the cavity's inner stretch), is refined by successive parabolic
+interpolation (``refine_limit``): a parabola through the best three states,
+a solve at its vertex, until the vertex moves less than ``STRETCH_TOL``.
+
 Units: lengths R_I, stresses (and p) mu, volumes R_I^3.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 import ufl
 from petsc4py import PETSc
 
 from forms.volume import enclosed_volume, unit_pressure_load
+from workbench.core.failures import StudyFailure
 from workbench.fem import compat
+from workbench.solvers.continuation import Step
 from workbench.solvers.newton import NewtonSettings, QuadratureMin, SolveReport, Timings, newton_snes, run_snes
+
+#: The refinement stops when the parabola's vertex moves less than this in stretch (p then to ~1e-12 relative).
+STRETCH_TOL = 1e-6
+MAX_REFINEMENTS = 8
+
+
+class LimitPointError(StudyFailure):
+    """A refinement solve near the limit point did not converge."""
 
 
 class VolumeControlSolver:
@@ -189,3 +205,46 @@ class VolumeControlSolver:
     def pressure_ratio(self) -> float:
         """p/mu of the committed state."""
         return self._comm.bcast(float(self._X.array_r[-1]) if self._last else None, root=self._comm.size - 1)
+
+
+def parabola_vertex(s: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """(s, p) at the vertex of the parabola through three points (s_i, p_i)."""
+    a, b, c = np.polyfit(s, p, 2)
+    if not a < 0.0:
+        raise ValueError(f"the three points {list(zip(s, p))} do not bound a maximum")
+    vertex = -b / (2 * a)
+    return float(vertex), float(np.polyval([a, b, c], vertex))
+
+
+def refine_limit(solver: VolumeControlSolver, states: dict, pressures: dict[float, float],
+                 on_solve: Callable[[float, Step], None], log) -> tuple[float, float] | None:
+    """(stretch, p/mu) of the largest pressure, refined by successive parabolic interpolation; None if the
+    largest traced pressure is at an end of the trace (the limit point was not passed).
+
+    ``states`` and ``pressures`` map the traced stretches to ``solver.state()`` and p/mu; ``on_solve(stretch,
+    step)`` is called after each converged refinement solve (it may add that state to ``states``)."""
+    stretches = sorted(states)
+    pressures = dict(pressures)
+    top = max(range(len(stretches)), key=lambda i: pressures[stretches[i]])
+    if top in (0, len(stretches) - 1):
+        return None
+    points = stretches[top - 1: top + 2]
+    for _ in range(MAX_REFINEMENTS):
+        vertex, _ = parabola_vertex(np.array(points), np.array([pressures[s] for s in points]))
+        if min(abs(vertex - s) for s in points) < STRETCH_TOL:
+            break
+        nearest = min(points, key=lambda s: abs(s - vertex))
+        solver.restore(states[nearest])
+        solver.target_volume = solver.reference_volume * vertex ** 3
+        report = solver.solve()
+        if not report.converged:
+            raise LimitPointError(f"the refinement solve at inner stretch {vertex:.8g} (near the limit point) failed: "
+                                  f"{report.reason} after {report.iterations} Newton iterations; the traced curve is in "
+                                  f"history.csv. Try more study.load_steps")
+        on_solve(vertex, Step(0.0, report, 0))
+        pressures[vertex] = solver.pressure_ratio
+        points = sorted(sorted(points + [vertex], key=lambda s: -pressures[s])[:3])
+        log(f"  limit point refinement: stretch {vertex:.8f}, p/mu = {pressures[vertex]:.10g} "
+            f"({report.iterations} Newton iterations)")
+    best = max(points, key=lambda s: pressures[s])
+    return best, pressures[best]

@@ -9,21 +9,26 @@ between the last stable and the first unstable state. The thin-shell
 reference is Zoelly's p_cr = 2 E (H/R)^2 / sqrt(3 (1 - nu^2)).
 """
 
+
 from __future__ import annotations
 
 import time
 
+from workbench.core import checks
+from workbench.core.model import resolve
+from workbench.core.outputs import RunOutput
+from workbench.core.results import relative_error
+from workbench.core.scene import Scene
 from workbench.fem import compat
+from workbench.fem.modal import modal_forms
+from workbench.fem.problem import build
 from workbench.post import plots
+from workbench.post.modeshapes import ModeClassifier
+from workbench.post.recorders import StepRecorder
+from workbench.references import breathing, sphere_modes
 from workbench.solvers.continuation import Step
 from workbench.solvers.eigen import EigenError, solve_eigenproblem
-from workbench.post.modeshapes import ModeClassifier
-from workbench.core.outputs import RunOutput
-from workbench.references import breathing, sphere_modes
-from workbench.core.scene import Scene
-from workbench.studies import inflation
 from workbench.studies.base import Study, study_summary
-from workbench.studies.modes import modal_forms
 
 #: Eigenpairs computed at each load level; enough to follow the lowest through mode crossings.
 LOWEST = 6
@@ -38,29 +43,32 @@ def validate(scene: Scene) -> None:
                          "pressure alone)")
 
 
+class Buckled(Exception):
+    """The lowest omega^2 of the tangent stiffness crossed zero: stop the ramp."""
+
+
 def run(scene: Scene, out: RunOutput) -> dict:
     """The buckling study; returns its part of summary.json."""
-    comm, log = out.comm, out.log
-    ratio, nu, mu = scene.outer_ratio, scene.material.poisson_ratio, scene.material.shear_modulus
+    model = resolve(scene)
+    log = out.log
+    ratio, nu, mu = model.geometry.outer_ratio, model.material.poisson_ratio, model.scales.stress_pa
+    outer_pa = scene.load.outer_pressure
     p_zoelly = sphere_modes.zoelly_buckling_pressure(ratio, nu)
     log(f"Zoelly's thin-shell buckling pressure p_cr/mu = {p_zoelly:.6g} ({p_zoelly * mu:.4g} Pa); "
-        f"stepping to {scene.load.outer_pressure / mu / p_zoelly:.3g} times it")
-    problem = inflation.setup(scene, comm, log)
+        f"stepping to {model.loads.outer_pressure / p_zoelly:.3g} times it")
+    problem = build(model, out.comm, log)
     disc = problem.disc
     stiffness, mass, bcs = modal_forms(disc, problem.terms)
     M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
     omega_b = breathing.breathing_frequency(ratio, nu)
     shift = (0.05 * omega_b) ** 2  # positive, so the singular K at buckling is never factorised alone
     classifier = ModeClassifier(disc, rigid_omega=1e-3 * omega_b)
-    history = out.history()
     levels: list[dict] = []
     eigen_seconds = [0.0]
 
-    class Buckled(Exception):
-        pass
-
-    def on_step(step: Step) -> None:
-        p = step.load_factor * scene.load.outer_pressure / mu
+    def columns(step: Step) -> dict:
+        """The lowest elastic mode about the loaded state (appended to ``levels``)."""
+        p = step.load_factor * outer_pa / mu
         start = time.perf_counter()
         K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
         pairs = [pair for pair in solve_eigenproblem(K, M, shift, LOWEST, symmetric=False)
@@ -70,22 +78,26 @@ def run(scene: Scene, out: RunOutput) -> dict:
         shape = classifier.classify(lowest.vector, lowest.omega)
         levels.append({"pressure_ratio": p, "lowest_omega_squared": lowest.omega_squared,
                        "kind": shape.kind, "degree": shape.degree})
-        history.append({"step": len(levels), "outer_pressure_ratio": p, "outer_pressure_pa": p * mu,
-                        "lowest_omega_squared": lowest.omega_squared, "lowest_mode_degree": shape.degree,
-                        "newton_iterations": step.report.iterations})
         log(f"    p/mu = {p:.6g} ({p / p_zoelly:.3f} p_Zoelly): lowest omega^2 = {lowest.omega_squared:+.5g}, "
             f"{shape.kind} n = {shape.degree}")
-        if lowest.omega_squared < 0:
+        return {"outer_pressure_ratio": p, "outer_pressure_pa": p * mu, "lowest_omega_squared": lowest.omega_squared,
+                "lowest_mode_degree": shape.degree}
+
+    recorder = StepRecorder(out.history(), columns, cutbacks=False)
+
+    def on_step(step: Step) -> None:
+        recorder.record(step)
+        if levels[-1]["lowest_omega_squared"] < 0:
             raise Buckled
 
     try:
-        problem.ramp(log, on_step)
+        problem.ramp(log, on_step, hint=checks.limit_hint(scene))
         buckled = False
     except Buckled:
         buckled = True
     if not buckled:
-        raise EigenError(f"no buckling up to load.outer_pressure = {scene.load.outer_pressure:.4g} Pa "
-                         f"({scene.load.outer_pressure / mu / p_zoelly:.3g} p_Zoelly): the lowest omega^2 stayed "
+        raise EigenError(f"no buckling up to load.outer_pressure = {outer_pa:.4g} Pa "
+                         f"({model.loads.outer_pressure / p_zoelly:.3g} p_Zoelly): the lowest omega^2 stayed "
                          f"positive ({levels[-1]['lowest_omega_squared']:.4g}); raise load.outer_pressure")
     before, after = levels[-2] if len(levels) > 1 else {"pressure_ratio": 0.0, "lowest_omega_squared": None}, levels[-1]
     if before["lowest_omega_squared"] is None:
@@ -101,13 +113,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "levels": levels,
     }
     reference = {"zoelly": {"buckling_pressure_ratio": p_zoelly}}
-    error = {"zoelly": {"buckling_pressure_ratio": abs(p_cr - p_zoelly) / p_zoelly}}
+    error = {"zoelly": {"buckling_pressure_ratio": relative_error(p_cr, p_zoelly)}}
     log(f"buckling pressure p_cr/mu = {p_cr:.6g} ({p_cr * mu:.4g} Pa), bracketed by [{p0:.5g}, {p1:.5g}]; "
         f"Zoelly {p_zoelly:.6g}: ratio {p_cr / p_zoelly:.4f}; buckling mode n = {after['degree']}")
-    files = []
-    if scene.output.plots and comm.rank == 0:
-        files += plots.buckling_plot(out.directory, scene, levels, p_cr, p_zoelly)
-    return study_summary(problem, results, reference, error, files, eigensolve=eigen_seconds[0])
+    if scene.output.plots:
+        out.defer("plots", lambda: plots.buckling_plot(out.directory, model, levels, p_cr, p_zoelly))
+    return study_summary(problem, results, reference, error, [], eigensolve=eigen_seconds[0])
 
 
 STUDY = Study(name="buckling", models=("neo-hookean",), effects=(), validate=validate, run=run,

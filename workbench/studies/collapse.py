@@ -17,26 +17,29 @@ root (references/bubble.py; its imaginary part is the decay rate).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from workbench.fem import compat, effects
-from workbench.post import nonspherical, plots
-from workbench.solvers.checkpoint import Checkpointing
-from workbench.solvers.dynamics import MIN_TRACKED_RHO_INF, DynamicsError, DynamicsSettings, Elastodynamics, StepState
-from workbench.fem.fields import FieldWriter
+from workbench.core import checks
+from workbench.core.ladder import P2_CURVED, STEPS, Family, H, Ladder, vary
+from workbench.core.model import Model, resolve
 from workbench.core.outputs import RunOutput
-from workbench.fem.measures import Measures
+from workbench.core.results import relative_errors
+from workbench.core.scene import Scene
+from workbench.core.schema import field
+from workbench.core.spherical import bubble_reference, rest_displacements
+from workbench.fem import compat, effects
+from workbench.fem.fields import FieldWriter
+from workbench.fem.problem import ShellProblem, build, dynamics_settings
+from workbench.post import nonspherical, plots
+from workbench.post.recorders import Snapshots
+from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
-from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
-from workbench.core.scene import Scene
-from workbench.core.ladder import H, P2_CURVED, STEPS, Family, Ladder, vary
-from workbench.core.schema import field
-from workbench.studies import inflation
+from workbench.solvers.checkpoint import Checkpointing
+from workbench.solvers.dynamics import DynamicsError, Elastodynamics, StepState
 from workbench.studies.base import Study, study_summary
 from workbench.studies.time_stepping import TIME_STEPPING
 
@@ -48,59 +51,65 @@ REFERENCE_PERIODS = 3
 
 def validate(scene: Scene) -> None:
     """The inflated initial state must exist: inner pressure only, below the limit pressure."""
-    inflation.require_inner_pressure_only(scene)
-    inflation.check_below_limit(scene)
-    check_checkpoints(scene)
+    checks.require_inner_pressure_only(scene)
+    checks.check_below_limit(scene)
+    checks.check_checkpoints(scene)
 
 
-def check_checkpoints(scene: Scene) -> None:
-    """Checkpoints restart exactly only with fixed steps and rho_inf >= 1e-3 (see workbench.solvers.dynamics)."""
-    if not scene.output.checkpoint_every:
-        return
-    if scene.study.time_adapt != "none":
-        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need fixed time steps "
-                         f"(study.time_adapt = \"none\"); an adaptive step's error history is not restartable")
-    if scene.study.rho_inf < MIN_TRACKED_RHO_INF:
-        raise ValueError(f"{scene.source}: output.checkpoint_every: checkpoints need study.rho_inf >= "
-                         f"{MIN_TRACKED_RHO_INF} (now {scene.study.rho_inf}): at 0 the step cannot be told apart from "
-                         f"TS's start-up half steps, which a restart replays")
+class CollapseRecorder:
+    """The released shell's history rows (radial means and spreads, energies, degree amplitudes), its field
+    snapshots, and its most compressed state (for the modal check)."""
 
+    def __init__(self, history, problem: ShellProblem, dynamics: Elastodynamics, model: Model, snapshots: Snapshots):
+        disc = problem.disc
+        self.history = history
+        self.snapshots = snapshots
+        self._measures = problem.measures
+        self._dynamics = dynamics
+        self._disc = disc
+        self._harmonics = nonspherical.InnerFaceHarmonics(disc)
+        self.degree_names = nonspherical.degree_columns(self._harmonics.max_degree)
+        self._time_s, self._energy_j = model.scales.time_s, model.scales.energy_j
+        self.compressed_inner = math.inf  # the smallest inner displacement recorded, at compressed_time
+        self.compressed_time = None
+        self.compressed_state = disc.u.vector.copy()
 
-def time_settings(scene: Scene, omega_1: float) -> tuple[float, float]:
-    """(time step, end time), nondimensional, from the scene (seconds or linear periods)."""
-    period = 2 * math.pi / omega_1
-    st = scene.study
-    end = st.end_time / scene.time_scale if st.end_time else st.end_periods * period
-    dt = st.time_step / scene.time_scale if st.time_step else period / st.steps_per_period
-    if dt >= end:
-        raise ValueError(f"study.time_step: the step ({dt * scene.time_scale:.3g} s) must be shorter than the end time "
-                         f"({end * scene.time_scale:.3g} s)")
-    return dt, end
+    def record(self, step: int, t: float, iterations: int) -> None:
+        m = self._measures.evaluate()
+        kinetic = self._disc.sector_copies * compat.assemble_scalar(self._dynamics.kinetic, self._disc.comm)
+        strain_energy = self._measures.strain_energy()
+        if m.inner_radial_displacement < self.compressed_inner:
+            self.compressed_inner, self.compressed_time = m.inner_radial_displacement, t
+            self._disc.u.vector.copy(self.compressed_state)
+        self.history.append({
+            "step": step, "time": t, "time_s": t * self._time_s,
+            "inner_radial_displacement": m.inner_radial_displacement,
+            "outer_radial_displacement": m.outer_radial_displacement,
+            "inner_spread": m.inner_spread, "outer_spread": m.outer_spread,
+            "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
+            "total_energy_j": (kinetic + strain_energy) * self._energy_j,
+            "newton_iterations": iterations,
+            **dict(zip(self.degree_names, self._harmonics.amplitudes()[1:])),
+        })
+        self.snapshots.record(step, t)
 
-
-def dynamics_settings(scene: Scene, dt: float, end: float) -> DynamicsSettings:
-    """The scene's time-integration settings (generalised-alpha, step control, Newton) for a step dt and end time."""
-    return DynamicsSettings(
-        time_step=dt,
-        end_time=end,
-        rho_inf=scene.study.rho_inf,
-        adaptive=scene.study.time_adapt == "basic",
-        tolerance=scene.study.time_tolerance,
-        refactor_every=scene.study.refactor_every,
-        newton=inflation.newton_settings(scene),
-    )
+    def degrees(self) -> dict[int, np.ndarray]:
+        """The recorded amplitude of each degree n >= 1 against time."""
+        return {n: self.history.column(name) for n, name in enumerate(self.degree_names, 1)}
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
     """The collapse study; returns its part of summary.json."""
-    comm, log = out.comm, out.log
-    nu, ratio, p_hat = scene.material.poisson_ratio, scene.outer_ratio, scene.pressure_ratio
-    bubble = effects.bubble_reference(scene) if scene.effects_active else None
-    root = bubble_root(bubble) * scene.time_scale if bubble else complex(breathing.breathing_frequency(ratio, nu))
+    model = resolve(scene)
+    log = out.log
+    nu, ratio, p_hat = model.material.poisson_ratio, model.geometry.outer_ratio, model.loads.inner_pressure
+    tau = model.scales.time_s
+    bubble = bubble_reference(scene) if model.effects.active else None
+    root = bubble_root(bubble) * tau if bubble else complex(breathing.breathing_frequency(ratio, nu))
     omega_1 = root.real
-    dt, end = time_settings(scene, omega_1)
+    dt, end = checks.time_settings(model, omega_1)
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
-        f"({math.pi / (2 * omega_1) * scene.time_scale * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {scene.time_scale:.4g} s)")
+        f"({math.pi / (2 * omega_1) * tau * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {tau:.4g} s)")
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
     motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=reference_end)
     if motion:
@@ -108,63 +117,36 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"1D nonlinear reference: collapse time {reached}"
             + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     else:
-        log(f"with {', '.join(scene.effects_active)}: the linear reference is the shell-gas-liquid breathing root "
+        log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
 
-    problem = inflation.setup(scene, comm, log)
+    problem = build(model, out.comm, log)
     checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
 
     def inflate() -> None:
         log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
-        problem.ramp(log)
+        problem.ramp(log, hint=checks.limit_hint(scene))
 
     resume = checkpoints.initial_state(inflate, log)
     disc = problem.disc
-    settings = dynamics_settings(scene, dt, end)
-    rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(scene, disc, velocity, acceleration)) \
-        if scene.effects_active else None
+    settings = dynamics_settings(model.numerics, dt, end)
+    rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(model.effects, disc, velocity, acceleration)) \
+        if model.effects.active else None
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
-    measures = Measures(disc)
-    harmonics = nonspherical.InnerFaceHarmonics(disc)
-    degree_names = nonspherical.degree_columns(harmonics.max_degree)
-    compressed = {"inner": math.inf, "time": None, "state": disc.u.vector.copy()}  # the most compressed state
-    strain = compat.compile_form(problem.material.strain_energy(disc.ctx.F) * disc.ctx.dx)
-    copies = disc.sector_copies
-    energy_scale = scene.material.shear_modulus * scene.geometry.inner_radius ** 3
-    history = out.history()
     writer = FieldWriter(disc, problem.material, out.directory) if scene.output.fields else None
+    recorder = CollapseRecorder(out.history(), problem, dynamics, model, Snapshots(writer, scene.output.snapshot_every))
+    history = recorder.history
     files = checkpoints.open_outputs(resume, history, writer)
-    every = scene.output.snapshot_every
-
-    def record(step: int, t: float, iterations: int) -> None:
-        m = measures.evaluate()
-        kinetic = copies * compat.assemble_scalar(dynamics.kinetic, comm)
-        strain_energy = copies * compat.assemble_scalar(strain, comm)
-        if m.inner_radial_displacement < compressed["inner"]:
-            compressed.update(inner=m.inner_radial_displacement, time=t)
-            disc.u.vector.copy(compressed["state"])
-        history.append({
-            "step": step, "time": t, "time_s": t * scene.time_scale,
-            "inner_radial_displacement": m.inner_radial_displacement,
-            "outer_radial_displacement": m.outer_radial_displacement,
-            "inner_spread": m.inner_spread, "outer_spread": m.outer_spread,
-            "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
-            "total_energy_j": (kinetic + strain_energy) * energy_scale,
-            "newton_iterations": iterations,
-            **dict(zip(degree_names, harmonics.amplitudes()[1:])),
-        })
-        if writer and (step == 0 or (every and step % every == 0)):
-            writer.append(t)
 
     if resume is None:
-        record(0, 0.0, 0)
+        recorder.record(0, 0.0, 0)
     reuse = f"LU reused for {settings.refactor_every} Newton iterations" if settings.lags_jacobian else "LU every iteration"
     log(f"released: integrating to t = {end:.4g} by generalised-alpha (rho_inf = {settings.rho_inf}, "
         f"{'adaptive step from' if settings.adaptive else 'fixed step'} {dt:.4g}, {reuse})")
     next_report = [0.1 * end * (math.floor(resume.time / (0.1 * end) + 1e-9) + 1) if resume else 0.1 * end]
 
     def on_step(state: StepState) -> None:
-        record(state.step, state.time, state.newton_iterations)
+        recorder.record(state.step, state.time, state.newton_iterations)
         checkpoints.after_step(dynamics)
         if state.time >= next_report[0] * (1 - 1e-9):
             next_report[0] += 0.1 * end
@@ -175,39 +157,38 @@ def run(scene: Scene, out: RunOutput) -> dict:
 
     try:
         steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
-                                      "more steps per period", resume, writer, history, every)
+                                      "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
 
     t = history.column("time")
     energy = history.column("total_energy")
-    rest = rest_displacements(scene)
+    rest = rest_displacements(model)
     inner = history.column("inner_radial_displacement") - rest[0]
     metrics = oscillation_metrics(t, inner, history.column("outer_radial_displacement") - rest[1])
     if not p_hat:  # driven from rest: no initial displacement, nothing collapses
         metrics.update(collapse_time=None, outer_collapse_time=None, period=None)
-    if metrics["collapse_time"] is None and (p_hat or scene.ultrasound is None):
+    if metrics["collapse_time"] is None and (p_hat or model.effects.ultrasound is None):
         raise DynamicsError(f"the run ended at t = {t[-1]:.4g} before the inner face returned to its stress-free "
                             f"radius; raise study.end_periods (now {scene.study.end_periods})")
     if metrics["period"] is None:
         log("note: the run ended before a full period (needs about 1.3 periods); results.period is null")
     spread = history.column("inner_spread")
-    growth = nonspherical.growth_report(t, spread, {n: history.column(name) for n, name in enumerate(degree_names, 1)},
-                                        history.rows[0]["inner_radial_displacement"] - rest[0])
-    growth["seeded_degree"] = scene.geometry.imperfection_degree if scene.geometry.imperfection else None
+    growth = nonspherical.growth_report(t, spread, recorder.degrees(), history.rows[0]["inner_radial_displacement"] - rest[0])
+    growth["seeded_degree"] = model.geometry.imperfection_degree if model.geometry.imperfection else None
     if growth["flagged"] or scene.study.stability_check:
-        growth["modal_check"] = nonspherical.modal_check(disc, problem.material, compressed["state"], omega_1, log)
-        growth["modal_check"]["time"] = compressed["time"]
+        growth["modal_check"] = nonspherical.modal_check(disc, problem.material, recorder.compressed_state, omega_1, log)
+        growth["modal_check"]["time"] = recorder.compressed_time
     if growth["flagged"]:
         metrics, dropped = non_spherical_past(metrics, growth, t, inner)
         log(flag_note(growth, dropped))
     results = {
         **metrics,
-        "collapse_time_s": metrics["collapse_time"] * scene.time_scale if metrics["collapse_time"] is not None else None,
-        "period_s": metrics["period"] * scene.time_scale if metrics["period"] is not None else None,
+        "collapse_time_s": metrics["collapse_time"] * tau if metrics["collapse_time"] is not None else None,
+        "period_s": metrics["period"] * tau if metrics["period"] is not None else None,
         # with effects the shell exchanges work with the gas, liquid and ambient: its own energy is not conserved
         "energy_drift": None if bubble else float(np.max(np.abs(energy - energy[0])) / energy[0]),
-        "initial_strain_energy_j": energy[0] * energy_scale,
+        "initial_strain_energy_j": energy[0] * model.scales.energy_j,
         "max_inner_spread": float(spread.max()),
         "non_spherical": growth,
         "steps": steps,
@@ -215,26 +196,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
     }
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
-        # released at rest, a damped mode x0 e^(-delta t) (cos w t + delta/w sin w t) first returns at w t = pi/2 + atan(delta/w)
-        linear["collapse_time"] = (math.pi / 2 + math.atan(root.imag / omega_1)) / omega_1
-        linear["decay_rate"] = root.imag
-        results["decay_rate"] = fitted_decay_rate(t, inner, log) if root.imag and not scene.ultrasound else None
-        if scene.ultrasound:
-            results.update(forced_response(scene, bubble, root, t, inner))
-            linear["forced_amplitude_m"] = abs(bubble_forced(bubble, 2 * math.pi * scene.ultrasound.frequency,
-                                                             scene.ultrasound.amplitude)[0])
-        reference = {"bubble_linear": linear}
-        error = {"bubble_linear": {key: _relative(results.get(key), linear[key]) for key in
-                                   ("collapse_time", "period", "decay_rate", "forced_amplitude_m") if key in linear}}
-        log("against the linear shell-gas-liquid reference: " + ", ".join(
-            f"{key} {results[key]:.6g} (error {value:.2e})" for key, value in error["bubble_linear"].items() if value is not None))
+        reference, error = bubble_comparison(scene, model, bubble, root, results, linear, t, inner, log)
     else:
         radial_1d = {key: _reached(getattr(motion, key)) for key in METRICS}
         reference = {"linear": linear, "radial_1d": radial_1d}
-        error = {
-            "linear": {key: _relative(results[key], linear[key]) for key in ("collapse_time", "period")},
-            "radial_1d": {key: _relative(results[key], radial_1d[key]) for key in METRICS},
-        }
+        error = {"linear": relative_errors(results, linear, ("collapse_time", "period")),
+                 "radial_1d": relative_errors(results, radial_1d)}
         if results["collapse_time"] is None:
             log(f"no spherical collapse time (the non-spherical flag came first); 1D nonlinear {radial_1d['collapse_time']:.6g}, "
                 f"linear {linear['collapse_time']:.6g}; energy drift {results['energy_drift']:.2e}")
@@ -243,12 +210,34 @@ def run(scene: Scene, out: RunOutput) -> dict:
                 f"{radial_1d['collapse_time']:.6g} (error {error['radial_1d']['collapse_time']:.2e}), linear "
                 f"{linear['collapse_time']:.6g} (error {error['linear']['collapse_time']:.2e}); energy drift "
                 f"{results['energy_drift']:.2e}")
-    if scene.output.plots and comm.rank == 0:
-        files += plots.collapse_plots(out.directory, scene, history, motion, linear,
-                                      radial.linear_inflation(p_hat, ratio, nu))
-        files += nonspherical.amplitude_plot(out.directory, t, {n: history.column(name) for n, name in
-                                                                enumerate(degree_names, 1)}, spread, growth)
+    if scene.output.plots:
+        out.defer("plots", lambda: plots.collapse_plots(out.directory, model, history, motion, linear,
+                                                        radial.linear_inflation(p_hat, ratio, nu)))
+        out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
+
+
+def bubble_comparison(scene: Scene, model: Model, bubble, root: complex, results: dict, linear: dict, t: np.ndarray,
+                      inner: np.ndarray, log) -> tuple[dict, dict]:
+    """(reference, error) against the linear shell-gas-liquid root; adds the fitted decay rate and forced response
+    to ``results`` and the damped collapse time, decay rate and forced amplitude to ``linear``."""
+    omega_1 = root.real
+    # released at rest, a damped mode x0 e^(-delta t) (cos w t + delta/w sin w t) first returns at w t = pi/2 + atan(delta/w)
+    linear["collapse_time"] = (math.pi / 2 + math.atan(root.imag / omega_1)) / omega_1
+    linear["decay_rate"] = root.imag
+    sound = model.effects.ultrasound
+    results["decay_rate"] = fitted_decay_rate(t, inner, log) if root.imag and not sound else None
+    if sound:
+        fit = forced_response_fit(t, inner, sound.angular_frequency, root)
+        results.update({"forced_amplitude_m": fit["amplitude"] * model.scales.length_m, "forced_phase": fit["phase"]})
+        linear["forced_amplitude_m"] = abs(bubble_forced(bubble, 2 * math.pi * scene.ultrasound.frequency,
+                                                         scene.ultrasound.amplitude)[0])
+    reference = {"bubble_linear": linear}
+    keys = [key for key in ("collapse_time", "period", "decay_rate", "forced_amplitude_m") if key in linear]
+    error = {"bubble_linear": relative_errors(results, linear, keys)}
+    log("against the linear shell-gas-liquid reference: " + ", ".join(
+        f"{key} {results[key]:.6g} (error {value:.2e})" for key, value in error["bubble_linear"].items() if value is not None))
+    return reference, error
 
 
 def non_spherical_past(metrics: dict, growth: dict, t: np.ndarray, inner: np.ndarray) -> tuple[dict, list[str]]:
@@ -291,22 +280,6 @@ def buckling_context(history) -> str:
             f"was buckling, so a spherical answer does not exist past this point (history.csv, inner_spread)")
 
 
-def rest_displacements(scene: Scene) -> tuple[float, float]:
-    """(inner, outer) radial displacement / R_I of the rest state the shell oscillates about: 0 in vacuum;
-    with effects, the 1D equilibrium under them (ambient, gas and Laplace pressures) without the load."""
-    if not scene.effects_active:
-        return 0.0, 0.0
-    state = inflation.references(dataclasses.replace(scene, load=dataclasses.replace(scene.load, inner_pressure=0.0)))[1]
-    return state.inner_displacement, state.outer_displacement
-
-
-def forced_response(scene: Scene, bubble, root: complex, t: np.ndarray, inner: np.ndarray) -> dict:
-    """The steady forced amplitude of the inner face (m) under the ultrasound, fitted with the free transient."""
-    drive = 2 * math.pi * scene.ultrasound.frequency * scene.time_scale
-    fit = forced_response_fit(t, inner, drive, root)
-    return {"forced_amplitude_m": fit["amplitude"] * scene.geometry.inner_radius, "forced_phase": fit["phase"]}
-
-
 def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | None:
     """The decay rate (1/gamma) of a damped cosine fitted to the displacement about rest, or None if too short."""
     try:
@@ -319,13 +292,6 @@ def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | N
 def _reached(value: float) -> float | None:
     """A 1D reference metric, or None where the 1D run ended before it (radial_dynamics gives nan there)."""
     return None if math.isnan(value) else value
-
-
-def _relative(value: float | None, reference: float | None) -> float | None:
-    """|value - reference| / |reference|, or None when either was not measured."""
-    if value is None or reference is None:
-        return None
-    return abs(value - reference) / abs(reference)
 
 
 STUDY = Study(

@@ -14,29 +14,31 @@ rigid modes by construction; the full shell is left free (its six rigid
 modes sit at omega = 0, far from a positive shift).
 """
 
+
 from __future__ import annotations
 
 import math
 import time
 
-import ufl
-
-from forms import residual
-from forms.inertia import Inertia
-from workbench.fem import compat, effects
-from workbench.solvers import mixed
-from workbench.post import plots
-from workbench.fem.coupling import GlobalCoupling
-from workbench.solvers.eigen import EigenError, count_below, solve_eigenproblem
-from workbench.fem.fields import ModeWriter
-from workbench.post.modeshapes import ModeClassifier, group_modes
+from workbench.core import checks
+from workbench.core.ladder import P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, H, Ladder, vary
+from workbench.core.model import Model, resolve
 from workbench.core.outputs import RunOutput
+from workbench.core.results import relative_error, relative_errors
+from workbench.core.scene import Scene
+from workbench.core.schema import field, ge, gt, le
+from workbench.core.spherical import bubble_reference
+from workbench.fem import compat, effects
+from workbench.fem.coupling import GlobalCoupling
+from workbench.fem.fields import ModeWriter
+from workbench.fem.modal import modal_forms
+from workbench.fem.problem import ShellProblem, build
+from workbench.post import plots
+from workbench.post.modeshapes import ModeClassifier, group_modes
 from workbench.references import breathing, sphere_modes
 from workbench.references.bubble import breathing_frequency, thin_shell_frequency
-from workbench.core.scene import Scene
-from workbench.core.ladder import H, P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, Ladder, vary
-from workbench.core.schema import field, ge, gt, le
-from workbench.studies import inflation
+from workbench.solvers import mixed
+from workbench.solvers.eigen import EigenError, count_below, solve_eigenproblem
 from workbench.studies.base import Study, study_summary
 
 BREATHING_RADIAL_PARTICIPATION = 0.9
@@ -44,45 +46,31 @@ BREATHING_RADIAL_PARTICIPATION = 0.9
 
 def validate(scene: Scene) -> None:
     """A prestressed state must exist (load below the limit pressure)."""
-    inflation.check_below_limit(scene)
+    checks.check_below_limit(scene)
 
 
-def target_omega(scene: Scene) -> float:
-    """The shift: study.target_frequency (Hz), or the thin-membrane breathing estimate."""
-    if scene.study.target_frequency:
-        return 2 * math.pi * scene.study.target_frequency * scene.time_scale
-    return breathing.membrane_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+def target_omega(model: Model) -> float:
+    """The shift: study.target_frequency, or the thin-membrane breathing estimate (1/gamma)."""
+    if model.numerics.eigen.target is not None:
+        return model.numerics.eigen.target
+    return breathing.membrane_frequency(model.geometry.outer_ratio, model.material.poisson_ratio)
 
 
-def modal_forms(disc, terms: tuple) -> tuple:
-    """(compiled tangent stiffness of ``terms``, compiled mass form, constraints) of a modal problem.
-
-    The mass form is the inertia term's linearisation in the acceleration;
-    an octant keeps its symmetry planes, the full shell is left free.
-    """
-    du = ufl.TrialFunction(disc.V)
-    stiffness = ufl.derivative(residual(terms, disc.ctx), disc.u, du)
-    acceleration = compat.function(disc.V, "acceleration")
-    mass = ufl.derivative(Inertia(acceleration).residual(disc.ctx), acceleration, du)
-    bcs = disc.bcs if disc.shell.sector == "octant" else []
-    return compat.compile_form(stiffness), compat.compile_form(mass), bcs
-
-
-def effect_rank_one(scene: Scene, problem) -> tuple[list, list]:
+def effect_rank_one(model: Model, problem: ShellProblem) -> tuple[list, list]:
     """Rank-one parts of the modal stiffness (gas) and mass (liquid added mass) at the current state."""
     stiffness = problem.coupling.rank_one() if problem.coupling else []
     mass = []
-    if scene.liquid:
+    if model.effects.liquid:
         at_rest = [compat.function(problem.disc.V, name) for name in ("velocity", "acceleration")]
-        liquid = GlobalCoupling((effects.liquid_term(scene, problem.disc, *at_rest),), problem.disc)
+        liquid = GlobalCoupling((effects.liquid_term(model.effects, problem.disc, *at_rest),), problem.disc)
         liquid.update()
         mass = liquid.rank_one(stiffness=0.0, mass=1.0)
     return stiffness, mass
 
 
-def exact_frequency(kind: str, degree: int, omega: float, scene: Scene) -> float | None:
+def exact_frequency(kind: str, degree: int, omega: float, model: Model) -> float | None:
     """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch)."""
-    ratio, nu = scene.outer_ratio, scene.material.poisson_ratio
+    ratio, nu = model.geometry.outer_ratio, model.material.poisson_ratio
     if kind == "spheroidal":
         roots = sphere_modes.spheroidal_frequencies(degree, ratio, nu, count=2)
     elif kind == "torsional" and degree >= 2:
@@ -92,46 +80,49 @@ def exact_frequency(kind: str, degree: int, omega: float, scene: Scene) -> float
     return min(roots, key=lambda root: abs(root - omega))
 
 
-def _with_exact(group: dict, scene: Scene) -> dict:
-    exact = exact_frequency(group["kind"], group["degree"], group["omega"], scene)
-    error = abs(group["omega"] - exact) / exact if exact else None
-    return {**group, "exact_omega": exact, "error": error}
+def _with_exact(group: dict, model: Model) -> dict:
+    exact = exact_frequency(group["kind"], group["degree"], group["omega"], model)
+    return {**group, "exact_omega": exact, "error": relative_error(group["omega"], exact) if exact else None}
+
+
+def matrices(problem: ShellProblem, terms: tuple) -> tuple:
+    """(K, M, constraints) of the modal problem about the current state; the octant keeps its planes."""
+    disc = problem.disc
+    if problem.pressure_field:
+        bcs = disc.bcs if disc.shell.sector == "octant" else []
+        K, M = mixed.modal_matrices(disc, problem.pressure_field, terms, problem.material, bcs)
+        return K, M, bcs
+    stiffness, mass, bcs = modal_forms(disc, terms)
+    return compat.assemble_matrix(stiffness, bcs, diagonal=1.0), compat.assemble_matrix(mass, bcs, diagonal=0.0), bcs
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
     """The modes study; returns its part of summary.json."""
-    comm, log = out.comm, out.log
-    problem = inflation.setup(scene, comm, log)
-    prestressed = bool(scene.load.inner_pressure or scene.load.outer_pressure or problem.effects)
+    model = resolve(scene)
+    log, loads, eigen, tau = out.log, model.loads, model.numerics.eigen, model.scales.time_s
+    problem = build(model, out.comm, log)
+    prestressed = bool(loads.inner_pressure or loads.outer_pressure or problem.effects)
     if prestressed:
-        log(f"prestress: loading to inner p/mu = {scene.pressure_ratio:.6g}, "
-            f"outer p/mu = {scene.load.outer_pressure / scene.material.shear_modulus:.6g}"
-            + (f", with {', '.join(scene.effects_active)}" if scene.effects_active else ""))
-        problem.ramp(log)
+        log(f"prestress: loading to inner p/mu = {loads.inner_pressure:.6g}, outer p/mu = {loads.outer_pressure:.6g}"
+            + (f", with {', '.join(model.effects.active)}" if model.effects.active else ""))
+        problem.ramp(log, hint=checks.limit_hint(scene))
     disc = problem.disc
     terms = problem.terms if prestressed else (problem.material,)
-    if problem.pressure_field:
-        bcs = disc.bcs if disc.shell.sector == "octant" else []
-        K, M = mixed.modal_matrices(disc, problem.pressure_field, terms, problem.material, bcs)
-    else:
-        stiffness, mass, bcs = modal_forms(disc, terms)
-        K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
-        M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
+    K, M, bcs = matrices(problem, terms)
     # Each pressure dof adds one negative eigenvalue to K - sigma M (its block is negative definite, Haynsworth).
     pressure_negatives = problem.pressure_field.dofs if problem.pressure_field else 0
-    low_rank_K, low_rank_M = effect_rank_one(scene, problem)
-    bubble = effects.bubble_reference(scene) if scene.effects_active else None
-    omega_target = target_omega(scene) if bubble is None else breathing_frequency(bubble).real * scene.time_scale
-    count = scene.study.modes
+    low_rank_K, low_rank_M = effect_rank_one(model, problem)
+    bubble = bubble_reference(scene) if model.effects.active else None
+    omega_target = target_omega(model) if bubble is None else breathing_frequency(bubble).real * tau
+    count = eigen.count
     log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
-        f"({omega_target / (2 * math.pi * scene.time_scale) / 1e6:.4g} MHz)"
-        + (f" and near {len(scene.study.extra_targets)} more target(s)" if scene.study.extra_targets else "")
+        f"({omega_target / (2 * math.pi * tau) / 1e6:.4g} MHz)"
+        + (f" and near {len(eigen.extra_targets)} more target(s)" if eigen.extra_targets else "")
         + ", shift-invert, "
         f"{'prestressed' if prestressed else 'reference'} state, {len(bcs)} constraint sets")
     start = time.perf_counter()
-    targets = [omega_target] + [2 * math.pi * f * scene.time_scale for f in scene.study.extra_targets]
     pairs = []
-    for omega in targets:
+    for omega in [omega_target, *eigen.extra_targets]:
         for pair in solve_eigenproblem(K, M, omega ** 2, count, symmetric=not prestressed,
                                        low_rank_K=low_rank_K, low_rank_M=low_rank_M):
             if all(abs(pair.omega_squared - p.omega_squared) > 1e-9 * max(abs(p.omega_squared), 1e-12) for p in pairs):
@@ -140,11 +131,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if problem.pressure_field:
         pairs = mixed.displacement_modes(pairs, disc)
     eigensolve_seconds = time.perf_counter() - start
-    omega_exact = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
+    omega_exact = breathing.breathing_frequency(model.geometry.outer_ratio, model.material.poisson_ratio)
     classifier = ModeClassifier(disc, rigid_omega=1e-3 * omega_exact)
     classify_start = time.perf_counter()
     modes = []
-    hz = 1.0 / (2 * math.pi * scene.time_scale)
+    hz = 1.0 / (2 * math.pi * tau)
     for index, pair in enumerate(pairs):
         shape = classifier.classify(pair.vector, pair.omega)
         modes.append({
@@ -157,7 +148,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     classify_seconds = time.perf_counter() - classify_start
     breathing_modes = [m for m in modes if m["kind"] == "spheroidal" and m["degree"] == 0
                        and m["radial_participation"] > BREATHING_RADIAL_PARTICIPATION]
-    if not breathing_modes and not scene.study.target_frequency:
+    if not breathing_modes and eigen.target is None:
         raise EigenError(f"no breathing mode (spheroidal, n = 0, radial participation > "
                          f"{BREATHING_RADIAL_PARTICIPATION}) among the {count} modes nearest omega = "
                          f"{omega_target:.6g}; raise study.modes or set study.target_frequency")
@@ -170,12 +161,12 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "breathing_frequency": omega_b,
         "breathing_frequency_hz": omega_b * hz if found else None,
         "breathing_collapse_time": math.pi / (2 * omega_b) if found else None,
-        "breathing_collapse_time_s": math.pi / (2 * omega_b) * scene.time_scale if found else None,
+        "breathing_collapse_time_s": math.pi / (2 * omega_b) * tau if found else None,
         "breathing_mode_index": found["index"] if found else None,
         "prestressed": prestressed,
         "target_omega": omega_target,
         "modes": modes,
-        "mode_groups": [_with_exact(group, scene) for group in group_modes(modes)],
+        "mode_groups": [_with_exact(group, model) for group in group_modes(modes)],
     }
     if prestressed:
         unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K) - pressure_negatives
@@ -191,23 +182,21 @@ def run(scene: Scene, out: RunOutput) -> dict:
             + (f" (and the {rigid} rigid modes)" if rigid else ""))
     reference = {"linear": {"breathing_frequency": omega_exact, "breathing_collapse_time": math.pi / (2 * omega_exact)}}
     if bubble is not None:
-        omega_bubble = breathing_frequency(bubble).real * scene.time_scale
-        omega_thin = thin_shell_frequency(bubble).real * scene.time_scale
+        omega_bubble = breathing_frequency(bubble).real * tau
+        omega_thin = thin_shell_frequency(bubble).real * tau
         reference["bubble_linear"] = {"breathing_frequency": omega_bubble, "breathing_collapse_time": math.pi / (2 * omega_bubble)}
         reference["thin_shell"] = {"breathing_frequency": omega_thin, "breathing_collapse_time": math.pi / (2 * omega_thin)}
-        error = {name: {key: abs(results[key] - ref) / ref if found else None for key, ref in reference[name].items()}
-                 for name in ("bubble_linear", "thin_shell")}
+        error = {name: relative_errors(results, reference[name]) for name in ("bubble_linear", "thin_shell")}
         results["shift_from_vacuum"] = omega_b / omega_exact - 1 if found else None
-        results["vacuum_breathing_collapse_time_s"] = math.pi / (2 * omega_exact) * scene.time_scale
+        results["vacuum_breathing_collapse_time_s"] = math.pi / (2 * omega_exact) * tau
     elif prestressed:
         # det M is the stress-free shell's: about a loaded state the difference is physics, not error.
         error = {}
         results["shift_from_stress_free"] = omega_b / omega_exact - 1 if found else None
     else:
-        error = {"linear": {key: abs(results[key] - ref) / ref if found else None
-                            for key, ref in reference["linear"].items()}}
+        error = {"linear": relative_errors(results, reference["linear"])}
     if found and bubble is not None:
-        log(f"breathing mode with {', '.join(scene.effects_active)}: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz); "
+        log(f"breathing mode with {', '.join(model.effects.active)}: omega = {omega_b:.8g} ({omega_b * hz / 1e6:.5g} MHz); "
             f"linear shell-gas-liquid reference {reference['bubble_linear']['breathing_frequency']:.8g} "
             f"(error {error['bubble_linear']['breathing_frequency']:.2e}), thin shell "
             f"{reference['thin_shell']['breathing_frequency']:.8g}; {results['shift_from_vacuum']:+.1%} from the vacuum shell")
@@ -217,12 +206,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
     elif found:
         log(f"breathing mode about the loaded state: omega = {omega_b:.8g}, {results['shift_from_stress_free']:+.2%} "
             f"from the stress-free root of det M ({omega_exact:.8g})")
-    files = []
     if scene.output.fields:
-        files += ModeWriter(disc, out.directory).write(pairs, modes)
-    if scene.output.plots and comm.rank == 0:
-        files += plots.spectrum_plot(out.directory, scene, modes, omega_exact, results["mode_groups"])
-    return study_summary(problem, results, reference, error, files, terms=terms, eigensolve=eigensolve_seconds,
+        out.defer("mode shapes", lambda: ModeWriter(disc, out.directory).write(pairs, modes), collective=True)
+    if scene.output.plots:
+        out.defer("plots", lambda: plots.spectrum_plot(out.directory, model, modes, omega_exact, results["mode_groups"]))
+    return study_summary(problem, results, reference, error, [], terms=terms, eigensolve=eigensolve_seconds,
                          classification=classify_seconds)
 
 

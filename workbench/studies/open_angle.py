@@ -28,272 +28,32 @@ Loads are ramped by SNES Newton solves with cutback (``workbench/solvers/continu
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
 
 import numpy as np
-import ufl
 from mpi4py import MPI
 
-from forms import residual
-from forms.loads import FollowerPressure
-from forms.material import NeoHookean
-from forms.rim import RimNominalTraction, RimTension
-from geometry.open_shell import build_open_shell
-from workbench.fem import compat
-from workbench.post import plots
-from workbench.solvers.continuation import Step, step_load
-from workbench.fem.discretisation import Discretisation, axial_support, discretise
-from workbench.fem.open_shell_fields import COLUMNS, OpenShellFields, polar_angle
-from workbench.solvers.newton import NewtonSolver, Timings
-from workbench.core.outputs import Log, RunOutput, write_atomic
-from workbench.references import open_linear, radial
+from workbench.core import checks
+from workbench.core.model import Model, resolve
+from workbench.core.outputs import RunOutput, write_atomic
+from workbench.core.results import relative_error
 from workbench.core.scene import Scene
-from workbench.studies import inflation
+from workbench.fem import compat
+from workbench.fem.fields import FieldSnapshot
+from workbench.fem.open_shell_fields import COLUMNS, OpenShellFields
+from workbench.fem.problem import ShellProblem, build
+from workbench.post import plots
+from workbench.post.recorders import StepRecorder
+from workbench.references import open_linear, radial
+from workbench.solvers.continuation import Step
 from workbench.studies.base import Study, study_summary
-
-#: Relative size below which the declared loads' axial resultant counts as zero.
-ZERO_RESULTANT = 1e-9
-
-
-def rim_tension_ratio(scene: Scene) -> float:
-    """p_hat of (3.70): the rim's Cauchy tension over mu."""
-    return scene.load.rim_traction / scene.material.shear_modulus
-
-
-def axial_resultant(scene: Scene) -> dict:
-    """Axial force of the declared loads on the whole shell, units of mu R_I^2, closed form.
-
-    Rim tension t on the reference rim (area pi (Y_O^2 - 1) sin Theta_op),
-    along e_Theta whose z part is -sin Theta_op: -pi t (Y_O^2 - 1) sin^2.
-    Inner pressure p on the open inner face: +pi p sin^2 (reference area; the
-    current area for the self-equilibrated state, y(1)^2 times it). The
-    self-equilibrated rim carries -2 pi sin^2 int_1^Y_O R P_t dR, which the
-    1D equilibrium d(R^2 P_r)/dR = 2 R P_t makes exactly minus the pressure's.
-    """
-    sin2 = math.sin(scene.geometry.rim_angle) ** 2
-    p_hat = scene.pressure_ratio
-    if scene.load.rim_mode == "displacement":  # the held rim reacts to whatever else is applied
-        return {"rim": 0.0, "inner_pressure": math.pi * p_hat * sin2, "total": 0.0}
-    if scene.load.rim_mode == "traction":
-        rim = -math.pi * rim_tension_ratio(scene) * (scene.outer_ratio ** 2 - 1.0) * sin2
-        pressure = math.pi * p_hat * sin2
-    else:
-        state = radial.nonlinear_inflation(p_hat, scene.outer_ratio, scene.material.poisson_ratio, n=2001)
-        rim = -2.0 * math.pi * sin2 * float(np.trapz(state.Y * state.nominal_hoop, state.Y))
-        pressure = math.pi * p_hat * state.y[0] ** 2 * sin2
-    return {"rim": rim, "inner_pressure": pressure, "total": rim + pressure}
-
-
-def needs_support(resultant: dict) -> bool:
-    """Whether the resultant is nonzero relative to the loads that make it."""
-    return abs(resultant["total"]) > ZERO_RESULTANT * (abs(resultant["rim"]) + abs(resultant["inner_pressure"]))
 
 
 def validate(scene: Scene) -> None:
     """Refuse what has no static solution (a net axial force without support) before any meshing."""
-    load = scene.load
-    if load.outer_pressure:
-        raise ValueError("load.outer_pressure: the open-angle study loads the rim and the inner face only; remove it")
-    if load.rim_mode != "displacement" and load.rim_closing_angle:
-        raise ValueError("load.rim_closing_angle: applies to rim_mode = \"displacement\" only; remove it")
-    if load.rim_mode == "displacement":
-        for key in ("inner_pressure", "rim_traction"):
-            if getattr(load, key):
-                raise ValueError(f"load.{key}: rim displacement control is for traction-free faces (its reaction's "
-                                 f"work is checked against the strain energy); set it to 0")
-        if load.support != "none":
-            raise ValueError("load.support: under rim displacement control the rim holds the shell; set it to \"none\"")
-        return
-    if load.rim_mode == "self-equilibrated":
-        if load.rim_traction:
-            raise ValueError("load.rim_traction: the self-equilibrated rim carries the removed cap's traction from the "
-                             "1D full-shell solution at load.inner_pressure; remove load.rim_traction or use rim_mode = \"traction\"")
-        if load.support != "none":
-            raise ValueError("load.support: a self-equilibrated open shell needs no support (its axial translation is "
-                             "fixed at the north pole without load); a support patch would carry load; set it to \"none\"")
-        inflation.check_below_limit(scene)
-        return
-    resultant = axial_resultant(scene)
-    if load.support == "none" and needs_support(resultant):
-        F = resultant["total"]
-        newtons = F * scene.material.shear_modulus * scene.geometry.inner_radius ** 2
-        raise ValueError(
-            f"load.support: no static equilibrium exists: the declared loads have a net axial force "
-            f"F_z = {F:.4g} mu R_I^2 ({newtons:.3g} N) on the shell (rim tension {resultant['rim']:.4g}, inner "
-            f"pressure {resultant['inner_pressure']:.4g}), and an unsupported body under a net force accelerates "
-            f"instead of coming to rest. Remedies: declare a support (load.support = \"pole-patch\"), load the "
-            f"rim with the traction the removed cap carried (load.rim_mode = \"self-equilibrated\"), or prescribe "
-            f"the rim's closing angle and read the hoop stress as its reaction (load.rim_mode = \"displacement\")")
+    checks.check_open_shell_loads(scene)
 
 
-def mesh_scene(scene: Scene, comm):
-    """The scene's quarter open shell, lengths in units of R_I."""
-    g = scene.geometry
-    return build_open_shell(comm, scene.outer_ratio, g.rim_angle, support_angle=g.support_angle,
-                            mesh_size=g.mesh_size / g.inner_radius if g.mesh_size else None,
-                            rim_refinement=g.rim_refinement, geometric_order=g.geometric_order)
-
-
-@dataclass
-class OpenShellProblem:
-    """A discretised open shell with its rim load and axial support, ready to ramp."""
-
-    scene: Scene
-    disc: Discretisation
-    material: NeoHookean
-    pressure: object  # dolfinx Constant: inner p/mu currently applied
-    tension: object | None  # dolfinx Constant: rim tension / mu (traction mode)
-    hoop: object | None  # dolfinx Function: nominal hoop stress of the 1D state on the rim (self-equilibrated)
-    support_dofs: np.ndarray
-    support_bc: object | None  # the axial support or gauge condition (in disc.bcs), None under rim displacement control
-    pole_displacement: object  # dolfinx Constant: the gauge value of u_z at the north pole
-    rim_motion: object | None  # dolfinx Function: the prescribed rim displacement (displacement mode)
-    solver: NewtonSolver | None
-    timings: Timings
-    mesh_seconds: float
-    steps: list[Step] = field(default_factory=list)
-
-    @property
-    def terms(self) -> tuple:
-        """The declared terms: energy, inner pressure, and the rim load of the scene's rim_mode."""
-        terms = (self.material, FollowerPressure("inner", self.pressure))
-        if self.tension is not None:
-            return terms + (RimTension(self.tension),)
-        return terms + ((RimNominalTraction(self.hoop),) if self.hoop is not None else ())
-
-    def set_load(self, factor: float) -> None:
-        """Apply ``factor`` times the scene's loads (self-equilibrated: the 1D cut traction at that pressure)."""
-        p_hat = factor * self.scene.pressure_ratio
-        self.pressure.value = p_hat
-        if self.tension is not None:
-            self.tension.value = factor * rim_tension_ratio(self.scene)
-            return
-        if self.rim_motion is not None:
-            self.rim_motion.interpolate(lambda x: turned(x, factor * self.scene.load.rim_closing_angle) - x)
-            return
-        state = radial.nonlinear_inflation(p_hat, self.scene.outer_ratio, self.scene.material.poisson_ratio, n=2001)
-        self.hoop.interpolate(lambda x: np.interp(np.linalg.norm(x, axis=0), state.Y, state.nominal_hoop))
-        self.pole_displacement.value = state.inner_displacement
-
-    def ramp(self, log: Log, on_step) -> list[Step]:
-        """Step the loads to the scene's values (raises LoadSteppingError if it cannot)."""
-        def report(step: Step) -> None:
-            inflation.log_step(log, step)
-            on_step(step)
-
-        self.steps = step_load(self.solver, self.set_load, steps=self.scene.study.load_steps,
-                               max_cutbacks=self.scene.study.max_cutbacks, on_step=report,
-                               hint="a thin open shell under a large rim tension may fold near the rim; refine it there (geometry.rim_refinement)")
-        return self.steps
-
-
-def turned(x: np.ndarray, angle: float) -> np.ndarray:
-    """Points x (3, n) turned by ``angle`` (rad) in their meridian planes, toward the south pole, at the same radius."""
-    radius = np.linalg.norm(x, axis=0)
-    rho = np.hypot(x[0], x[1])
-    theta = np.arctan2(rho, x[2]) + angle
-    phi = np.arctan2(x[1], x[0])
-    return radius * np.vstack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
-
-
-def setup(scene: Scene, comm, log: Log) -> OpenShellProblem:
-    """Mesh, discretise and compile the open-angle problem of ``scene``."""
-    start = time.perf_counter()
-    shell = mesh_scene(scene, comm)
-    mesh_seconds = time.perf_counter() - start
-    inflation.log_mesh(log, shell, mesh_seconds)
-    disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
-    mode = scene.load.rim_mode
-    supported = scene.load.support == "pole-patch"
-    pole = compat.constant(shell.mesh, 0.0)
-    rim_motion = None
-    if mode == "displacement":
-        rim_motion = compat.function(disc.V, "rim_displacement")
-        disc.bcs.append(compat.dirichlet_function(rim_motion, compat.locate_facet_dofs(disc.V, shell.facets("rim"))))
-        support_dofs, bc = np.empty(0, dtype=np.int32), None
-    else:
-        bc, support_dofs = axial_support(disc, scene.geometry.support_angle if supported else 0.0, pole)
-        disc.bcs.append(bc)
-    tension = compat.constant(shell.mesh, 0.0) if mode == "traction" else None
-    hoop = compat.function(compat.scalar_space(shell.mesh, "Lagrange", disc.degree), "rim_nominal_hoop") \
-        if mode == "self-equilibrated" else None
-    timings = Timings()
-    problem = OpenShellProblem(scene, disc, NeoHookean(scene.material.beta), compat.constant(shell.mesh, 0.0),
-                               tension, hoop, support_dofs, bc, pole, rim_motion, None, timings, mesh_seconds)
-    problem.solver = NewtonSolver(residual(problem.terms, disc.ctx), disc.u, disc.bcs,
-                                  inflation.newton_settings(scene), timings)
-    what = f"u_z = 0 on the support patch Theta <= {scene.geometry.support_angle:.3g}" if supported else (
-        "u_z of the north pole held at " + ("0" if mode == "traction" else "its full-shell value") + " (gauge)")
-    if mode == "displacement":
-        what = f"rim turned to Theta_op + {scene.load.rim_closing_angle:.4g} rad"
-    log(f"P{disc.degree}: {disc.dofs} dofs, {what}, {comm.size} rank(s), "
-        f"forms compiled in {timings.compile:.1f} s")
-    return problem
-
-
-class OpenShellMeasures:
-    """Surface means of the radial displacement, the mean rim polar angle, and the support's reaction."""
-
-    def __init__(self, problem: OpenShellProblem):
-        disc = problem.disc
-        self._disc = disc
-        ctx = disc.ctx
-        X = ufl.SpatialCoordinate(disc.shell.mesh)
-        x = X + ctx.u
-        radial_u = ufl.sqrt(ufl.dot(x, x)) - ufl.sqrt(ufl.dot(X, X))
-        one = compat.constant(disc.shell.mesh, 1.0)
-        self._forms = {}
-        for face in ("inner", "outer"):
-            self._forms[f"{face}_radial_displacement"] = (radial_u * ctx.ds_group(face), one * ctx.ds_group(face))
-        self._forms["rim_polar_angle"] = (polar_angle(x) * ctx.ds_group("rim"), one * ctx.ds_group("rim"))
-        self._compiled = {key: (compat.compile_form(a), self._scalar(compat.compile_form(b))) for key, (a, b) in self._forms.items()}
-        self._residual = compat.compile_form(residual(problem.terms, ctx))
-        self._support_dofs = problem.support_dofs
-        self._strain = compat.compile_form(problem.material.strain_energy(ctx.F) * ctx.dx)
-        current_normal = ufl.det(ctx.F) * ufl.inv(ctx.F).T * ctx.N
-        self._rim_area = compat.compile_form(ufl.sqrt(ufl.dot(current_normal, current_normal)) * ctx.ds_group("rim"))
-        self._rim_nodes = compat.locate_facet_dofs(disc.V, disc.shell.facets("rim"))
-
-    def _scalar(self, form) -> float:
-        return compat.assemble_scalar(form, self._disc.comm)
-
-    def evaluate(self) -> dict:
-        """Surface means of the radial displacement (units of R_I) and the rim's polar angle (rad)."""
-        return {key: self._scalar(form) / area for key, (form, area) in self._compiled.items()}
-
-    def support_reaction(self) -> float:
-        """Axial reaction of the support (or gauge) on the whole shell in equilibrium, units of mu R_I^2."""
-        b = compat.assemble_vector(self._residual)
-        owned = self._support_dofs[self._support_dofs < b.getLocalSize()]
-        with b.localForm() as local:
-            reaction = float(np.sum(local.array[owned]))
-        return self._disc.sector_copies * self._disc.comm.allreduce(reaction)
-
-    def strain_energy(self) -> float:
-        """Strain energy of the whole shell, units of mu R_I^3."""
-        return self._disc.sector_copies * self._scalar(self._strain)
-
-    def rim_reaction(self) -> tuple[float, float]:
-        """The held rim's reaction: (its generalised force conjugate to the closing angle, whole shell, mu R_I^3;
-        its meridional force over the deformed rim area, the hoop stress tau_thth / mu that holds the rim)."""
-        disc = self._disc
-        b = compat.assemble_vector(self._residual)
-        owned = disc.V.dofmap.index_map.size_local
-        nodes = self._rim_nodes[self._rim_nodes < owned]
-        X = disc.V.tabulate_dof_coordinates()[nodes]
-        x = X + disc.u.x.array.reshape(-1, 3)[nodes]
-        with b.localForm() as local:
-            reaction = local.array.reshape(-1, 3)[nodes]
-        theta, phi = np.arctan2(np.hypot(x[:, 0], x[:, 1]), x[:, 2]), np.arctan2(x[:, 1], x[:, 0])
-        e_theta = np.column_stack([np.cos(theta) * np.cos(phi), np.cos(theta) * np.sin(phi), -np.sin(theta)])
-        along = np.einsum("ij,ij->i", reaction, e_theta)
-        moment = disc.comm.allreduce(float(np.sum(along * np.linalg.norm(X, axis=1))))
-        force = disc.comm.allreduce(float(np.sum(along)))
-        return disc.sector_copies * moment, force / self._scalar(self._rim_area)
-
-
-def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) -> dict:
+def full_shell_difference(problem: ShellProblem, state: radial.RadialState) -> dict:
     """Max relative difference of the radial displacement from the full-shell (1D) inflation, over all nodes.
 
     The open shell's answer is defined up to the axial translation (fixed by the
@@ -321,7 +81,7 @@ def full_shell_difference(problem: OpenShellProblem, state: radial.RadialState) 
     return {"max_radial_displacement": worst, "axial_translation": c}
 
 
-def linearised_check(problem: OpenShellProblem, rows: int = 7, spacing: float = 0.02) -> dict:
+def linearised_check(problem: ShellProblem, model: Model, rows: int = 7, spacing: float = 0.02) -> dict:
     """How far the 3D solution satisfies the thesis's linearised equations (3.89), (3.105), (3.109), (3.110).
 
     f = (r - R)/p_hat and g = (theta - Theta)/p_hat, p_hat the rim tension over mu,
@@ -332,12 +92,12 @@ def linearised_check(problem: OpenShellProblem, rows: int = 7, spacing: float = 
     medians of |residual| / scale over the interior of the grid; the face and rim
     stresses are in units of p_hat (3.109 wants 0, 3.110 wants 1).
     """
-    scene = problem.scene
-    p_hat, beta = rim_tension_ratio(scene), scene.material.beta
-    inset = 0.05 * (scene.outer_ratio - 1.0)
-    Y = np.linspace(1.0 + inset, scene.outer_ratio - inset, rows)
-    start = scene.geometry.support_angle + 0.15
-    T = np.linspace(start, scene.geometry.rim_angle, int(round((scene.geometry.rim_angle - start) / spacing)) + 1)
+    g = model.geometry
+    p_hat, beta = model.loads.rim_traction, model.material.beta
+    inset = 0.05 * (g.outer_ratio - 1.0)
+    Y = np.linspace(1.0 + inset, g.outer_ratio - inset, rows)
+    start = g.support_angle + 0.15
+    T = np.linspace(start, g.rim_angle, int(round((g.rim_angle - start) / spacing)) + 1)
     YY, TT = np.meshgrid(Y, T, indexing="ij")
     phi = 1e-4
     X = np.column_stack([(YY * np.sin(TT)).ravel() * np.cos(phi), (YY * np.sin(TT)).ravel() * np.sin(phi),
@@ -377,36 +137,38 @@ def write_meridian(out: RunOutput, table: np.ndarray) -> str:
 
 def run(scene: Scene, out: RunOutput) -> dict:
     """The open-angle study; returns its part of summary.json."""
-    comm, log = out.comm, out.log
-    resultant = axial_resultant(scene)
-    mode = scene.load.rim_mode
+    model = resolve(scene)
+    log, loads = out.log, model.loads
+    resultant = checks.axial_resultant(scene)
+    mode = loads.rim_mode
     equilibrated, held = mode == "self-equilibrated", mode == "displacement"
     log(f"axial resultant of the declared loads (closed form, whole shell): {resultant['total']:.4g} mu R_I^2 "
         f"(rim {resultant['rim']:.4g}, inner pressure {resultant['inner_pressure']:.4g})")
-    problem = setup(scene, comm, log)
-    measures = OpenShellMeasures(problem)
-    history = out.history()
+    problem = build(model, out.comm, log)
+    measures = problem.measures
 
-    def record(step: Step) -> None:
-        row = {"step": len(history.rows) + 1, "load_factor": step.load_factor,
-               "pressure_ratio": step.load_factor * scene.pressure_ratio,
-               "rim_tension_ratio": step.load_factor * rim_tension_ratio(scene) if mode == "traction" else 0.0,
+    def columns(step: Step) -> dict:
+        factor = step.load_factor
+        row = {"load_factor": factor, "pressure_ratio": factor * loads.inner_pressure,
+               "rim_tension_ratio": factor * loads.rim_traction if mode == "traction" else 0.0,
                **measures.evaluate(), "strain_energy": measures.strain_energy()}
         if held:
-            row["rim_closing_angle"] = step.load_factor * scene.load.rim_closing_angle
+            row["rim_closing_angle"] = factor * loads.rim_closing_angle
             row["rim_moment"], row["rim_hoop_reaction"] = measures.rim_reaction()
         else:
             row["support_reaction"] = measures.support_reaction()
-        history.append({**row, "newton_iterations": step.report.iterations, "cutbacks": step.cutbacks})
+        return row
 
-    problem.ramp(log, record)
+    recorder = StepRecorder(out.history(), columns)
+    history = recorder.history
+    problem.ramp(log, recorder.record)
     final = history.rows[-1]
-    theta_op = scene.geometry.rim_angle
+    theta_op = model.geometry.rim_angle
     results = {
         "rim_angle": theta_op,
         "opening_angle": math.pi - theta_op,
-        "pressure_ratio": scene.pressure_ratio,
-        "rim_tension_ratio": rim_tension_ratio(scene) if mode == "traction" else None,
+        "pressure_ratio": loads.inner_pressure,
+        "rim_tension_ratio": loads.rim_traction if mode == "traction" else None,
         "inner_radial_displacement": final["inner_radial_displacement"],
         "outer_radial_displacement": final["outer_radial_displacement"],
         "rim_polar_angle": final["rim_polar_angle"],
@@ -415,27 +177,29 @@ def run(scene: Scene, out: RunOutput) -> dict:
     }
     reference = {"axial_resultant": resultant}
     error = {}
+    mu, length = model.scales.stress_pa, model.scales.length_m
     if held:
         # the reaction's work along the load path, from the rest state (trapezoid over the converged steps)
         angle = np.concatenate([[0.0], history.column("rim_closing_angle")])
         moment = np.concatenate([[0.0], history.column("rim_moment")])
         work = float(np.sum(0.5 * (moment[1:] + moment[:-1]) * np.diff(angle)))
         results.update({"rim_hoop_reaction": final["rim_hoop_reaction"],
-                        "rim_hoop_reaction_pa": final["rim_hoop_reaction"] * scene.material.shear_modulus,
+                        "rim_hoop_reaction_pa": final["rim_hoop_reaction"] * mu,
                         "rim_moment": final["rim_moment"]})
         reference["reaction_work"] = work
-        error["energy_balance"] = abs(work - results["strain_energy"]) / results["strain_energy"]
-        log(f"rim turned by {scene.load.rim_closing_angle:+.4g} rad (mean rim angle change {results['rim_angle_change']:+.4g}): "
+        error["energy_balance"] = relative_error(work, results["strain_energy"])
+        log(f"rim turned by {loads.rim_closing_angle:+.4g} rad (mean rim angle change {results['rim_angle_change']:+.4g}): "
             f"reaction hoop stress tau_thth = {results['rim_hoop_reaction']:.5g} mu ({results['rim_hoop_reaction_pa']:.4g} Pa); "
             f"strain energy {results['strain_energy']:.5g} against the reaction's work {work:.5g} mu R_I^3 "
             f"(difference {error['energy_balance']:.2e})")
     else:
-        if mode == "traction" and not scene.pressure_ratio:
-            results["linearised"] = linearised_check(problem)
+        if mode == "traction" and not loads.inner_pressure:
+            results["linearised"] = linearised_check(problem, model)
             log("thesis's linearised equations on the 3D solution (median |residual|/scale; stresses per p_hat): " +
                 ", ".join(f"{key} {value:.3g}" for key, value in results["linearised"].items()))
         results["support_reaction"] = final["support_reaction"]
-        results["support_reaction_n"] = final["support_reaction"] * scene.material.shear_modulus * scene.geometry.inner_radius ** 2
+        results["support_reaction_n"] = final["support_reaction"] * mu * length ** 2
+        # the reaction must cancel the loads' resultant: its miss relative to the larger load
         error["support_reaction"] = abs(results["support_reaction"] + resultant["total"]) / max(
             abs(resultant["rim"]), abs(resultant["inner_pressure"]))
         log(f"rim polar angle {results['rim_polar_angle']:.6g} (reference {theta_op:.6g}, change {results['rim_angle_change']:+.4g} rad); "
@@ -443,7 +207,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
             f"{-resultant['total']:.4g} (difference {error['support_reaction']:.2e} of the loads)")
     state = None
     if equilibrated:
-        state = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio, n=2001)
+        state = radial.nonlinear_inflation(loads.inner_pressure, model.geometry.outer_ratio,
+                                           model.material.poisson_ratio, n=2001)
         reference["full_shell"] = {"inner_radial_displacement": state.inner_displacement,
                                    "outer_radial_displacement": state.outer_displacement}
         difference = full_shell_difference(problem, state)
@@ -451,18 +216,25 @@ def run(scene: Scene, out: RunOutput) -> dict:
         error["full_shell"] = difference
         log(f"full-shell inflation (1D, {state.inner_displacement:.6g} inner): max relative difference of the radial "
             f"displacement {difference['max_radial_displacement']:.2e} (axial translation {results['axial_translation']:.3g} removed)")
-    files = []
+    defer_outputs(scene, model, out, problem, state)
+    return study_summary(problem, results, reference, error, [])
+
+
+def defer_outputs(scene: Scene, model: Model, out: RunOutput, problem: ShellProblem, state) -> None:
+    """The optional outputs: the meridian table (with fields or plots), the fields, the meridian plots."""
+    snapshot = FieldSnapshot(lambda: OpenShellFields(problem.disc, problem.material, out.directory))
+    table = {}  # the meridian table, on rank 0, once its writer ran
+
+    def meridian() -> list[str]:
+        table["rows"] = snapshot.writer.meridian(snapshot.functions)
+        return [write_meridian(out, table["rows"])] if out.comm.rank == 0 else []
+
     if scene.output.fields or scene.output.plots:
-        writer = OpenShellFields(problem.disc, problem.material, out.directory)
-        functions = writer.functions()
-        table = writer.meridian(functions)
-        if comm.rank == 0:
-            files.append(write_meridian(out, table))
+        out.defer("meridian table", meridian, collective=True)
     if scene.output.fields:
-        files += writer.write(0.0, functions)
-    if scene.output.plots and comm.rank == 0:
-        files += plots.open_angle_plots(out.directory, scene, table, state)
-    return study_summary(problem, results, reference, error, files)
+        out.defer("fields", snapshot.write, collective=True)
+    if scene.output.plots:
+        out.defer("plots", lambda: plots.open_angle_plots(out.directory, model, table["rows"], state))
 
 
 STUDY = Study(name="open-angle", models=("neo-hookean",), effects=(), sectors=("open-quarter",),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 
-from workbench.solvers.mixed import refuse_unsupported
+from workbench.core.checks import refuse_unsupported
 from workbench.studies.base import Study
 
 MODULES = (
