@@ -13,6 +13,7 @@ import pytest
 
 from conftest import REPO
 
+pytestmark = pytest.mark.fast
 #: The packages whose modules are checked for cycles and size.
 PACKAGES = ("workbench", "geometry", "forms")
 #: The study layers: a module there that ends with ``STUDY = ...`` is a study.

@@ -12,6 +12,7 @@ from conftest import HEADLINE
 from workbench.core.outputs import RunOutput
 from workbench.core.results import relative_error, relative_errors
 
+pytestmark = pytest.mark.fast
 
 def test_relative_errors_skip_what_was_not_measured():
     assert relative_error(1.1, -1.0) == pytest.approx(2.1)
