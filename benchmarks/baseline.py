@@ -17,7 +17,7 @@ machine without ``libopenblas0-pthread`` has (selected here for that process
 alone through LD_LIBRARY_PATH; the BLAS column shows what it mapped). It
 solves the same energy (forms.material.NeoHookean), the same follower
 pressure (forms.loads.FollowerPressure), on the same mesh
-(geometry.shell via workbench.studies.inflation.mesh_scene) with the same
+(geometry.shell via workbench.fem.problem.mesh_shell) with the same
 symmetry conditions and the same 10 equal load steps (the tutorial's loop:
 no cutback, a failed step ends the run). The tutorial's own file sets
 quadrature degree 4; the "tutorial-q4" row (first mesh of the ladder only,
@@ -98,12 +98,13 @@ def run_baseline(cfg: dict) -> dict:
     from forms import FormContext, residual
     from forms.loads import FollowerPressure
     from forms.material import NeoHookean
+    from workbench.core.model import resolve
+    from workbench.core.scene import load_scene
     from workbench.fem import compat
     from workbench.fem.discretisation import discretise
     from workbench.fem.measures import Measures
+    from workbench.fem.problem import mesh_shell
     from workbench.references import radial
-    from workbench.core.scene import load_scene
-    from workbench.studies import inflation
 
     record = {**cfg, "status": "ok", "reason": "", "ranks": MPI.COMM_WORLD.size,
               "import_s": time.perf_counter() - wall_start}
@@ -115,7 +116,7 @@ def run_baseline(cfg: dict) -> dict:
     progress = _Progress(cfg.get("progress_file"), record)
 
     start = time.perf_counter()
-    shell = inflation.mesh_scene(scene, MPI.COMM_WORLD)
+    shell = mesh_shell(resolve(scene).geometry, MPI.COMM_WORLD)
     record["mesh_s"] = time.perf_counter() - start
     disc = discretise(shell, 2, scene.solver.quadrature_degree)  # the space, the symmetry bcs, q4 measures
     record.update(dofs=disc.dofs, cells=shell.report.cells, mesh_size_R_I=shell.report.mesh_size,
@@ -303,6 +304,7 @@ def write_results(records: list[dict], total: float, complete: bool) -> tuple[li
     """The table, ratios and BLAS note, written to results/benchmarks/ (after every configuration, so a run cut
     short keeps what it measured; ``complete`` says whether the ladder finished)."""
     import dolfinx
+
     from workbench.core.outputs import to_json, write_atomic
 
     rows, lines = table_rows(records), summary(records)

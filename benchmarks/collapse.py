@@ -18,14 +18,15 @@ import time
 import numpy as np
 from mpi4py import MPI
 
+from workbench.core.model import resolve
+from workbench.core.outputs import Log
+from workbench.core.scene import load_scene
+from workbench.fem.measures import Measures
+from workbench.fem.problem import build, newton_settings
+from workbench.post.timeseries import oscillation_metrics
+from workbench.references import breathing
 from workbench.solvers.dynamics import DynamicsSettings, Elastodynamics
 from workbench.solvers.newton import Timings
-from workbench.core.outputs import Log
-from workbench.fem.measures import Measures
-from workbench.references import breathing
-from workbench.core.scene import load_scene
-from workbench.post.timeseries import oscillation_metrics
-from workbench.studies import inflation
 
 REFACTOR_EVERY = (1, 5, 10, 20)
 
@@ -38,7 +39,8 @@ def main() -> None:
     comm = MPI.COMM_WORLD
     scene = load_scene("runs/collapse.toml", [f"study.steps_per_period={args.steps_per_period}"])
     quiet = Log(comm, quiet=True)
-    problem = inflation.setup(scene, comm, quiet)
+    model = resolve(scene)
+    problem = build(model, comm, quiet)
     problem.ramp(quiet)
     inflated = problem.disc.u.vector.copy()
     omega = breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio)
@@ -51,7 +53,7 @@ def main() -> None:
         timings = Timings()
         settings = DynamicsSettings(time_step=period / args.steps_per_period, end_time=0.3 * period,
                                     rho_inf=scene.study.rho_inf, refactor_every=every,
-                                    newton=inflation.newton_settings(scene))
+                                    newton=newton_settings(model.numerics))
         dynamics = Elastodynamics(problem.disc, (problem.material,), settings, timings)
         t, inner, iterations = [0.0], [measures.evaluate().inner_radial_displacement], []
 

@@ -121,23 +121,26 @@ def _scene_overrides(cfg: dict) -> list[str]:
 
 
 def _setup_automatic_quadrature(scene, comm, log):
-    """As workbench.studies.inflation.setup, but the Newton residual has no quadrature metadata.
+    """As workbench.fem.problem.build, but the Newton residual has no quadrature metadata.
 
     The displacement space, constraints, measures (workbench.fem.measures) and the
     det F > 0 check keep the scene's quadrature degree; only the residual (and
     so its Jacobian) is integrated with UFL/FFCx's estimated degree.
     """
     import ufl
+
     from forms import FormContext, residual
     from forms.loads import FollowerPressure
     from forms.material import NeoHookean
+    from workbench.core.model import resolve
     from workbench.fem import compat
     from workbench.fem.discretisation import discretise
+    from workbench.fem.problem import ShellProblem, mesh_shell, newton_settings
     from workbench.solvers.newton import NewtonSolver, Timings
-    from workbench.studies import inflation
 
+    model = resolve(scene)
     start = time.perf_counter()
-    shell = inflation.mesh_scene(scene, comm)
+    shell = mesh_shell(model.geometry, comm)
     mesh_seconds = time.perf_counter() - start
     disc = discretise(shell, scene.solver.element_degree, scene.solver.quadrature_degree)
     dx = ufl.Measure("dx", domain=shell.mesh)
@@ -147,8 +150,9 @@ def _setup_automatic_quadrature(scene, comm, log):
     pressure = compat.constant(shell.mesh, 0.0)
     timings = Timings()
     form = residual((material, FollowerPressure("inner", pressure)), ctx)
-    solver = NewtonSolver(form, disc.u, disc.bcs, inflation.newton_settings(scene), timings)
-    problem = inflation.InflationProblem(scene, disc, material, pressure, None, solver, timings, mesh_seconds)
+    solver = NewtonSolver(form, disc.u, disc.bcs, newton_settings(model.numerics), timings)
+    problem = ShellProblem(disc, material, pressure, None, model.loads.inner_pressure, 0.0, model.numerics.load_steps,
+                           model.numerics.max_cutbacks, timings, mesh_seconds, solver=solver)
     return problem, form
 
 
@@ -312,12 +316,13 @@ def run_one(cfg: dict) -> dict:
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from workbench.fem import compat
+    from workbench.core.model import resolve
     from workbench.core.outputs import Log
-    from workbench.fem.measures import Measures
-    from workbench.references import radial
     from workbench.core.scene import load_scene
-    from workbench.studies import inflation
+    from workbench.fem import compat
+    from workbench.fem.measures import Measures
+    from workbench.fem.problem import build
+    from workbench.references import radial
 
     # Cold JIT: every form compiled through compat.compile_form goes to the fresh directory.
     compat.JIT_OPTIONS = {**compat.JIT_OPTIONS, "cache_dir": str(cache_root / "fenics")}
@@ -341,7 +346,7 @@ def run_one(cfg: dict) -> dict:
         if cfg["quadrature"] == "auto":
             problem, form = _setup_automatic_quadrature(scene, comm, log)
         else:
-            problem = inflation.setup(scene, comm, log)
+            problem = build(resolve(scene), comm, log)
         record["dofs"] = problem.disc.dofs
         record["cells"] = problem.disc.shell.report.cells
         record["mesh_size_R_I"] = problem.disc.shell.report.mesh_size

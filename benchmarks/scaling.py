@@ -53,12 +53,13 @@ def _setup(cfg: dict):
     """The inflation scene at ``cfg``'s mesh size and solver, in one load step: (scene, problem)."""
     from mpi4py import MPI
 
+    from workbench.core.model import resolve
     from workbench.core.scene import load_scene
-    from workbench.studies import inflation
+    from workbench.fem.problem import build
 
     scene = load_scene(SCENE, [f"geometry.mesh_size={cfg['mesh_size'] * 1e-6!r}", f"solver.linear_solver={cfg['solver']}",
                                "study.load_steps=1", "solver.refactor_every=1", "output.fields=false", "output.plots=false"])
-    return scene, inflation.setup(scene, MPI.COMM_WORLD, lambda line: None)
+    return scene, build(resolve(scene), MPI.COMM_WORLD, lambda line: None)
 
 
 def run_assembly(cfg: dict) -> dict:
@@ -95,8 +96,9 @@ def run_one(cfg: dict) -> dict:
     """The inflation scene at ``cfg``'s mesh size and solver, in one load step; the measured record."""
     from mpi4py import MPI
 
+    from workbench.core.model import resolve
+    from workbench.core.spherical import radial_references
     from workbench.fem.measures import Measures
-    from workbench.studies import inflation
 
     comm = MPI.COMM_WORLD
     scene, problem = _setup(cfg)
@@ -104,7 +106,7 @@ def run_one(cfg: dict) -> dict:
     steps = problem.ramp(lambda line: None)
     ramp_s = time.perf_counter() - start
     inner = Measures(problem.disc).evaluate().inner_radial_displacement
-    reference = inflation.references(scene)[1].inner_displacement
+    reference = radial_references(resolve(scene))[1].inner_displacement
     t = problem.timings
     newton = sum(step.report.iterations for step in steps)
 

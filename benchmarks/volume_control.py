@@ -20,9 +20,10 @@ import time
 
 from mpi4py import MPI
 
+from workbench.core.model import resolve
 from workbench.core.outputs import Log
 from workbench.core.scene import load_scene
-from workbench.studies import inflation
+from workbench.fem.problem import build
 
 SCENE = "runs/limit_point.toml"
 PRESSURE_SCENE = "runs/inflation.toml"  # the same shell and mesh; full Newton (refactor_every 1) as in limit_point
@@ -49,16 +50,16 @@ def main() -> None:
     rows = []
     for ordering in ORDERINGS:
         order = f"solver.mumps_ordering={ordering}"
-        problem = inflation.setup(load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10",
-                                                              "solver.refactor_every=1", order]),
-                                  comm, quiet)
+        problem = build(resolve(load_scene(PRESSURE_SCENE, ["load.inner_pressure=4e5", "study.load_steps=10",
+                                                              "solver.refactor_every=1", order])),
+                        comm, quiet)
         s = problem.solver
         iterations = sum(step.report.iterations for step in problem.ramp(quiet))
         jacobian = 1e3 * problem.timings.assemble_jacobian / problem.timings.jacobian_evaluations
         lu = factorisation_ms(s, s._A, lambda: s._assemble_jacobian(None, s._x, s._A, s._A))
         rows.append((f"pressure control, p/mu 0 -> 0.02, {ordering}", problem.disc.dofs, iterations, jacobian, lu))
 
-        problem = inflation.setup(load_scene(SCENE, ["study.target_stretch=1.3", order]), comm, quiet)
+        problem = build(resolve(load_scene(SCENE, ["study.target_stretch=1.3", order])), comm, quiet)
         v = problem.solver
         iterations = 0
         for k in range(1, 11):
