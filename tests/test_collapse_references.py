@@ -23,7 +23,8 @@ from workbench.references.breathing import (
     thickness_mode_frequencies,
 )
 from workbench.references.radial import nonlinear_inflation
-from workbench.references.radial_dynamics import radial_grid, radial_collapse, resolution_study, static_inflation
+from workbench.references.radial_dynamics import radial_collapse, resolution_study
+from workbench.references.radial_grid import radial_grid, static_inflation
 
 pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
 
