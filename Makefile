@@ -17,7 +17,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run lint test test-full test-hard bench bench-baseline readme accuracy-readme clean
+.PHONY: setup debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs clean
 
 setup: debs $(VENV)/.installed
 
@@ -65,15 +65,14 @@ bench: setup
 bench-baseline: setup
 	$(PY) benchmarks/baseline.py
 
-# Run the three accuracy ladders (about 15 minutes on an idle 2-core machine) and rewrite the README's
-# "What accuracy costs" region between its markers; the plots and ladders go to docs/accuracy/.
-accuracy-readme: setup
-	$(VENV)/bin/workbench study accuracy runs/inflation.toml runs/collapse.toml runs/modes.toml --readme README.md
+# Run the three accuracy ladders (about 15 minutes on an idle 2-core machine) and rewrite the
+# "What accuracy costs" region of docs/accuracy/README.md; the plots and ladders go beside it.
+accuracy-docs: setup
+	$(VENV)/bin/workbench study accuracy runs/inflation.toml runs/collapse.toml runs/modes.toml --readme docs/accuracy/README.md
 
-# Regenerate the README's "Scene reference" (its last section) from the schema.
-readme: setup
-	$(PY) -c "import pathlib, workbench.core.scene_docs as s; p = pathlib.Path('README.md'); t = p.read_text(); \
-	p.write_text(t[:t.index('## Scene reference')] + s.reference_markdown())"
+# Regenerate the Scene reference, docs/scene_reference.md, from the schema.
+docs: setup
+	$(PY) -c "import pathlib, workbench.core.scene_docs as s; pathlib.Path('docs/scene_reference.md').write_text(s.reference_markdown())"
 
 clean:
 	rm -rf $(VENV) results *.egg-info

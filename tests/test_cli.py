@@ -81,8 +81,9 @@ def test_rerun_moves_the_previous_run_aside(tmp_path):
 
 
 @pytest.mark.fast
-def test_readme_carries_the_scene_reference():
-    """The README's Scene reference is generated from the schema, so it cannot drift from it."""
+def test_the_scene_reference_is_current():
+    """docs/scene_reference.md is generated from the schema (`make docs`): a key added or changed without
+    regenerating it fails here."""
     from workbench.core.scene_docs import reference_markdown
 
-    assert reference_markdown().strip() in (REPO / "README.md").read_text()
+    assert (REPO / "docs" / "scene_reference.md").read_text() == reference_markdown()

@@ -198,9 +198,9 @@ def test_schema_consistent():
 
 
 def test_reference_covers_schema():
-    """The generated reference documents every key and derived value, so the README cannot drift."""
+    """The generated reference documents every key and derived value, so docs/scene_reference.md cannot drift."""
     text = reference_markdown()
-    assert text.startswith("## Scene reference")
+    assert text.startswith("# Scene reference")
     assert "SI base units" in text and "never assumed" in text
     for field in schema().fields:
         assert f"| `{field.key}` |" in text

@@ -40,7 +40,7 @@ def _parser() -> argparse.ArgumentParser:
     accuracy.add_argument("--ranks", type=int, default=1, help="MPI ranks of each level (mpirun -n RANKS)")
     accuracy.add_argument("--readme", type=Path, metavar="README",
                           help="rewrite the region between <!-- accuracy:begin --> and <!-- accuracy:end --> of this file "
-                               "with the tables and plots (copied to docs/accuracy/)")
+                               "with the tables; the plots and ladders go beside it (docs/accuracy/README.md)")
     return parser
 
 

@@ -1,7 +1,6 @@
-"""The "Scene reference" of the README, generated from the scene schema so the two cannot drift.
+"""The Scene reference, docs/scene_reference.md, generated from the scene schema so the two cannot drift.
 
-``make readme`` replaces the README from its ``## Scene reference`` heading on with
-``reference_markdown()``; tests/test_cli.py checks that the README carries it.
+``make docs`` writes ``reference_markdown()`` there; tests/test_cli.py checks that the file is current.
 """
 
 from __future__ import annotations
@@ -53,18 +52,18 @@ TOML, or as bare text if it is not valid TOML, and is validated like the file.""
 def reference_markdown() -> str:
     """The "Scene reference" documentation, generated from the schema."""
     rules = schema()
-    lines = ["## Scene reference", "", _PREAMBLE, ""]
+    lines = ["# Scene reference", "", _PREAMBLE, ""]
     for section, doc in rules.sections.items():
         if section in EFFECTS:
             doc += " Optional: the effect is simulated only when this table is present."
             doc += "".join(f" Needs [{need}]." for need in EFFECT_NEEDS.get(section, ()))
             doc += " Needs a closed shell (`geometry.sector` octant or full)." if section == "gas" else ""
-        lines += [f"### [{section}]", "", doc, "",
+        lines += [f"## [{section}]", "", doc, "",
                   "| Key | Unit | Default | Allowed | Meaning |", "|---|---|---|---|---|"]
         lines += [f"| `{f.key}` | {f.unit or '—'} | {_default(f)} | {_allowed(f)} | {f.doc}{_condition(f)} |"
                   for f in rules.rows(section)]
         lines.append("")
-    lines += ["### Derived values", "",
+    lines += ["## Derived values", "",
               "Computed from the inputs and reported by every run (attributes of the loaded scene).", "",
               "| Name | Unit | Meaning |", "|---|---|---|"]
     lines += [f"| `{key}` | {unit} | {meaning} |" for key, unit, meaning in DERIVED]
