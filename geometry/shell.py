@@ -18,8 +18,8 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from workbench.fem import compat
 from workbench.core.failures import StudyFailure
+from workbench.fem import compat
 
 #: Physical group tags, by name. Facet groups and the single cell group.
 GROUPS: dict[str, int] = {

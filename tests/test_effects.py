@@ -145,7 +145,8 @@ def test_shell_viscosity_decay_rate(tmp_path):
     error = summary["error"]["bubble_linear"]
     assert error["decay_rate"] < 0.02
     assert error["collapse_time"] < 0.01
-    assert summary["reference"]["bubble_linear"]["decay_rate"] > 0.04 * summary["reference"]["bubble_linear"]["breathing_frequency"]
+    linear = summary["reference"]["bubble_linear"]
+    assert linear["decay_rate"] > 0.04 * linear["breathing_frequency"]
 
 
 @pytest.mark.parametrize("ratio", [1.0, 1.3])

@@ -1,11 +1,10 @@
 """The UFL energy (2.54) and its stresses, evaluated pointwise at constant F."""
 
+import dolfinx.fem
+import dolfinx.mesh
 import numpy as np
 import pytest
 from mpi4py import MPI
-
-import dolfinx.fem
-import dolfinx.mesh
 
 from forms.material import NeoHookean
 from forms.parameters import beta_from_poisson

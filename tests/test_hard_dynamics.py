@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from conftest import REPO, assert_finite_outputs, run_in_process
-from workbench.references.generalised_alpha import discrete_mode
 from workbench.post.timeseries import damped_oscillation_fit, zero_crossings
+from workbench.references.generalised_alpha import discrete_mode
 
 HARD = REPO / "runs" / "hard"
 

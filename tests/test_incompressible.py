@@ -65,7 +65,8 @@ def test_incompressible_inflation_closed_form_is_its_own_equilibrium():
         lam = r / (r ** 3 - stretch ** 3 + 1) ** (1 / 3)
         return 2 * (lam ** 2 - lam ** -4) / r
 
-    assert incompressible.inflation_pressure(stretch, RATIO) == pytest.approx(quad(integrand, stretch, r_out, epsabs=0, epsrel=1e-13)[0], rel=1e-10)
+    integral = quad(integrand, stretch, r_out, epsabs=0, epsrel=1e-13)[0]
+    assert incompressible.inflation_pressure(stretch, RATIO) == pytest.approx(integral, rel=1e-10)
     inner, _ = incompressible.inflation(incompressible.inflation_pressure(stretch, RATIO), RATIO)
     assert inner == pytest.approx(stretch - 1, rel=1e-10)
 
@@ -80,7 +81,8 @@ def test_auto_formulation_follows_nu(nu, expected):
 
     scene = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}"])
     assert formulation(scene) == expected
-    forced = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}", 'solver.formulation="displacement"'])
+    forced = load_scene(HARD / "incompressible_inflation.toml",
+                        [f"material.poisson_ratio={nu}", 'solver.formulation="displacement"'])
     assert formulation(forced) == "displacement"
 
 

@@ -94,7 +94,8 @@ def _lame_l2_error(outer_ratio: float, degree: int, mesh_size: float, p_hat: flo
     R = ufl.sqrt(ufl.dot(X, X))
     exact = p_hat * (A / R ** 2 + B * R) * X / R
     dx = ufl.Measure("dx", metadata={"quadrature_degree": 8})
-    error = compat.assemble_scalar(compat.compile_form(ufl.dot(problem.disc.u - exact, problem.disc.u - exact) * dx), MPI.COMM_WORLD)
+    difference = problem.disc.u - exact
+    error = compat.assemble_scalar(compat.compile_form(ufl.dot(difference, difference) * dx), MPI.COMM_WORLD)
     norm = compat.assemble_scalar(compat.compile_form(ufl.dot(exact, exact) * dx), MPI.COMM_WORLD)
     return float(np.sqrt(error / norm))
 

@@ -12,10 +12,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
-from workbench.reduced import lc_shell
 from workbench.core.scene import SceneError, load_scene
-from workbench.studies import registry
+from workbench.reduced import lc_shell
 from workbench.reduced.rayleigh_plesset import integrate, shell_model
+from workbench.studies import registry
 
 SCENE = REPO / "runs" / "lc_shell.toml"
 TRENDS = REPO / "runs" / "lc_trends.toml"

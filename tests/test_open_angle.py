@@ -68,7 +68,8 @@ def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_a
     assert abs(results["support_reaction"]) < 1e-4 * load  # measured 6e-6
     assert abs(results["axial_translation"]) < 1e-3 * results["inner_radial_displacement"]
     assert abs(results["rim_angle_change"]) < 1e-4
-    assert results["inner_radial_displacement"] == pytest.approx(summary["reference"]["full_shell"]["inner_radial_displacement"], rel=1e-3)
+    full_shell = summary["reference"]["full_shell"]
+    assert results["inner_radial_displacement"] == pytest.approx(full_shell["inner_radial_displacement"], rel=1e-3)
 
 
 def test_meridian_in_thesis_variables(tmp_path):

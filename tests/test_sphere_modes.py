@@ -125,7 +125,8 @@ def test_roots_are_sign_changes_of_both_determinants(n: int, outer_ratio: float,
     for w in spheroidal_frequencies(n, outer_ratio, nu, 3):
         lo, hi = w * (1.0 - 1e-8), w * (1.0 + 1e-8)
         assert spheroidal_determinant(lo, n, outer_ratio, nu) * spheroidal_determinant(hi, n, outer_ratio, nu) < 0.0
-        assert classical_spheroidal_determinant(lo, n, outer_ratio, nu) * classical_spheroidal_determinant(hi, n, outer_ratio, nu) < 0.0
+        below, above = (classical_spheroidal_determinant(w, n, outer_ratio, nu) for w in (lo, hi))
+        assert below * above < 0.0
 
 
 def _derivative(f, r: float, k: float = 1.0) -> float:

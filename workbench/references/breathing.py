@@ -106,7 +106,8 @@ def thesis_det_m(omega: float | np.ndarray, outer_ratio: float, nu: float) -> fl
         Yo**3 * al**3 * (1.0 + beta) ** 2 * w**3
     )
     second = (
-        (8.0 - 4.0 * al**2 * (1.0 - 2.0 * Yo + beta + Yo**2 * (1.0 + beta)) * w**2 + 2.0 * Yo**2 * al**4 * (1.0 + beta) ** 2 * w**4)
+        (8.0 - 4.0 * al**2 * (1.0 - 2.0 * Yo + beta + Yo**2 * (1.0 + beta)) * w**2
+         + 2.0 * Yo**2 * al**4 * (1.0 + beta) ** 2 * w**4)
         * np.sin(h * al * w)
         / (2.0 * Yo**3 * al**4 * (1.0 + beta) ** 2 * w**4)
     )

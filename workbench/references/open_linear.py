@@ -25,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def radial_equation(Y: np.ndarray, T: np.ndarray, d: dict, beta: float, unconstrained: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def radial_equation(Y: np.ndarray, T: np.ndarray, d: dict, beta: float,
+                    unconstrained: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(3.89) moved to one side (plus -(2 beta + 1) Y^2 (g_YT + cot g_Y) if ``unconstrained``): (residual, scale)."""
     cot = 1.0 / np.tan(T)
     terms = [(4 * beta + 4) * d["f"], -(4 * beta + 4) * Y * d["f_Y"], -cot * d["f_T"], -d["f_TT"],

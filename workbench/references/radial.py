@@ -39,6 +39,7 @@ from typing import Any, Callable
 import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 from scipy.optimize import brentq, minimize_scalar
+
 from forms.parameters import beta_from_poisson
 
 _MAX_NODES = 100_000
@@ -78,7 +79,9 @@ class RadialState:
 
     @property
     def nominal_hoop(self) -> np.ndarray:
-        """Nominal (first Piola) hoop stress P_t = tau_tt J / lam_t, lam_t = y/Y: the force per reference area on a meridional cut."""
+        """Nominal (first Piola) hoop stress P_t = tau_tt J / lam_t, lam_t = y/Y.
+
+        The force per reference area on a meridional cut."""
         return self.tau_tt * self.J * self.Y / self.y
 
     @property

@@ -117,6 +117,12 @@ def _energy_step(disc: RadialGrid, u0: np.ndarray, energy_tol: float) -> float:
     return math.sqrt(4.0 * energy_tol * np.sum(e) / np.sum(0.5 * proj2))
 
 
+def _hermite_cubic(tau: float, x0: float, x1: float, m0: float, m1: float) -> float:
+    """The cubic Hermite interpolant at tau in [0, 1] of end values x0, x1 and scaled slopes m0, m1."""
+    t2, t3 = tau * tau, tau * tau * tau
+    return (2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + tau) * m0 + (-2 * t3 + 3 * t2) * x1 + (t3 - t2) * m1
+
+
 def _hermite_roots(t: np.ndarray, x: np.ndarray, v: np.ndarray, direction: int = 0) -> list[float]:
     """Zero crossings of the piecewise cubic Hermite interpolant of (t, x, x' = v).
 
@@ -132,14 +138,10 @@ def _hermite_roots(t: np.ndarray, x: np.ndarray, v: np.ndarray, direction: int =
         h = t[i + 1] - t[i]
         x0, x1, m0, m1 = x[i], x[i + 1], v[i] * h, v[i + 1] * h
 
-        def cubic(tau: float) -> float:
-            t2, t3 = tau * tau, tau * tau * tau
-            return (2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + tau) * m0 + (-2 * t3 + 3 * t2) * x1 + (t3 - t2) * m1
-
         if x1 == 0.0:
             out.append(float(t[i + 1]))
         else:
-            out.append(float(t[i] + h * brentq(cubic, 0.0, 1.0, xtol=1e-15)))
+            out.append(float(t[i] + h * brentq(_hermite_cubic, 0.0, 1.0, args=(x0, x1, m0, m1), xtol=1e-15)))
     return out
 
 
@@ -183,8 +185,8 @@ def radial_collapse(
 
     def accel(u: np.ndarray) -> np.ndarray:
         s = B @ u
-        l = np.log1p(s)
-        m = np.expm1(-two_beta * (l[:nq] + 2.0 * l[nq:]))
+        log_stretch = np.log1p(s)
+        m = np.expm1(-two_beta * (log_stretch[:nq] + 2.0 * log_stretch[nq:]))
         m = np.concatenate([m, m])
         return C @ ((s * (2.0 + s) - m) / (1.0 + s))
 
