@@ -222,7 +222,6 @@ def provenance(comm: MPI.Comm, argv: list[str] | None = None) -> dict:
     import gmsh
     import petsc4py
     import slepc4py
-
     from petsc4py import PETSc
 
     return {

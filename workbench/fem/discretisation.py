@@ -94,7 +94,7 @@ def _point_support_bcs(shell: ShellMesh, V) -> list:
         direction = np.array(point)[:, None]
         radii = []
 
-        def on_ray(x: np.ndarray) -> np.ndarray:
+        def on_ray(x: np.ndarray, direction: np.ndarray = direction, radii: list = radii) -> np.ndarray:
             radius = np.linalg.norm(x, axis=0)
             mask = np.linalg.norm(x / radius - direction, axis=0) < tol
             radii.extend(radius[mask])
@@ -105,7 +105,8 @@ def _point_support_bcs(shell: ShellMesh, V) -> list:
         for component in components:
             sub = V.sub(component)
             dofs = compat.locate_sub_dofs_geometrical(
-                sub, lambda x: (np.linalg.norm(x / np.linalg.norm(x, axis=0) - direction, axis=0) < tol)
+                sub, lambda x, direction=direction, inner=inner: (
+                    np.linalg.norm(x / np.linalg.norm(x, axis=0) - direction, axis=0) < tol)
                 & (np.abs(np.linalg.norm(x, axis=0) - inner) < tol))
             found += compat.count_owned(V, dofs)
             bcs.append(compat.dirichlet_zero(sub, dofs))

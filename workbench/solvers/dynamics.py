@@ -33,15 +33,15 @@ from typing import Callable
 
 import numpy as np
 import ufl
-from ufl.algorithms import expand_derivatives
 from petsc4py import PETSc
+from ufl.algorithms import expand_derivatives
 
 from forms import residual
 from forms.inertia import Inertia
+from workbench.core.failures import StudyFailure
 from workbench.fem import compat
 from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
 from workbench.fem.discretisation import Discretisation
-from workbench.core.failures import StudyFailure
 from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
 
 TS_REASONS = {getattr(PETSc.TS.ConvergedReason, n): n for n in dir(PETSc.TS.ConvergedReason) if n.isupper()}

@@ -14,8 +14,8 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from workbench.fem.coupling import LowRankOperator
 from workbench.core.failures import StudyFailure
+from workbench.fem.coupling import LowRankOperator
 
 
 def _direct(ksp: PETSc.KSP, factorisation: str) -> PETSc.PC:
