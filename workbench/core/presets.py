@@ -23,8 +23,8 @@ no thinner shell, no larger load, no effects); the tests check that it
 bounds the true error there and on a thicker, more compressible shell and a
 smaller load, within the band stated in ``tests/test_accuracy.py``.
 
-No DOLFINx and no ``workbench.core.scene`` import here: the scene loader applies
-the presets. The study registry is imported lazily (the studies import the scene loader).
+No DOLFINx and no ``workbench.core.scene`` import here: the scene loader calls ``apply_preset``
+while it reads a file. The study registry is imported lazily (the studies import the scene loader).
 """
 
 from __future__ import annotations
@@ -33,6 +33,9 @@ import functools
 import json
 import math
 from pathlib import Path
+from typing import Any
+
+from workbench.core.schema import copy_tables, error, from_override
 
 ESTIMATE_FACTOR = 2.0
 # The coarsest mesh (units of R_I) a preset may use: on h = 0.3 the solve converges (the ladders run without
@@ -173,3 +176,39 @@ def run_accuracy(scene, summary: dict) -> dict:
         out["estimate_source"] = ("no measured level at this resolution; run `workbench study accuracy` on the scene"
                                   if ladder else f"no accuracy ladder for study {study!r}")
     return out
+
+
+def apply_preset(raw: dict[str, Any], source: str, origins: dict[str, str], by_key: dict) -> dict[str, Any]:
+    """raw with the resolution keys of its ``solver.accuracy`` preset filled in.
+
+    An override (``--set``, ``--accuracy``) wins over the file: a preset given on the command line replaces the
+    file's resolution keys, a key given on the command line replaces the file's preset's. A key that differs
+    from the preset in the same place (both in the file, or both overrides) is an error naming both."""
+    name = raw.get("solver", {}).get("accuracy", "")
+    if not name or not isinstance(name, str) or name not in by_key["solver.accuracy"].kind:
+        return raw  # none, or invalid: Schema.values names the field
+    study = raw.get("study", {}).get("type")
+    origin = from_override("solver.accuracy", origins)
+    try:
+        settings = preset_settings(study, name)
+    except ValueError as exc:
+        raise error(source, "solver.accuracy", f"{exc}{origin}") from None
+    radius = raw.get("geometry", {}).get("inner_radius")
+    raw = copy_tables(raw)
+    for key, value in settings.items():
+        if key == "geometry.mesh_size":
+            if not isinstance(radius, (int, float)):
+                continue  # Schema.values reports the missing or bad radius
+            value = value * radius
+        row = by_key[key]
+        table = raw.setdefault(row.section, {})
+        if row.name in table and (key in origins) == bool(origin):
+            given = table[row.name]
+            numbers = isinstance(given, (int, float)) and isinstance(value, (int, float))
+            same = numbers and math.isclose(given, value, rel_tol=1e-9)
+            if not (same or given == value):
+                raise error(source, key, f"{given!r}{from_override(key, origins)} conflicts with solver.accuracy = "
+                            f"{name!r}{origin}, which sets {key} = {value!r}; remove one of the two")
+        if row.name not in table or key not in origins:
+            table[row.name] = value
+    return raw

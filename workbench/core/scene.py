@@ -33,11 +33,9 @@ from workbench.core.schema import (
     Pattern,
     SceneError,
     Schema,
-    copy_tables,
     describe,
     error,
     field,
-    from_override,
     ge,
     gt,
     le,
@@ -374,45 +372,6 @@ def _check_rules(values: dict[str, Any], raw: dict[str, Any], source: str) -> No
                     "geometry.sector = \"full\"")
 
 
-def _apply_preset(raw: dict[str, Any], source: str, origins: dict[str, str]) -> dict[str, Any]:
-    """raw with the resolution keys of its ``solver.accuracy`` preset filled in.
-
-    An override (``--set``, ``--accuracy``) wins over the file: a preset given on the command line replaces the
-    file's resolution keys, a key given on the command line replaces the file's preset's. A key that differs
-    from the preset in the same place (both in the file, or both overrides) is an error naming both."""
-    by_key = schema().by_key
-    name = raw.get("solver", {}).get("accuracy", "")
-    if not name or not isinstance(name, str) or name not in by_key["solver.accuracy"].kind:
-        return raw  # none, or invalid: Schema.values names the field
-    from workbench.core.presets import preset_settings
-
-    study = raw.get("study", {}).get("type")
-    origin = from_override("solver.accuracy", origins)
-    try:
-        settings = preset_settings(study, name)
-    except ValueError as exc:
-        raise error(source, "solver.accuracy", f"{exc}{origin}") from None
-    radius = raw.get("geometry", {}).get("inner_radius")
-    raw = copy_tables(raw)
-    for key, value in settings.items():
-        if key == "geometry.mesh_size":
-            if not isinstance(radius, (int, float)):
-                continue  # Schema.values reports the missing or bad radius
-            value = value * radius
-        row = by_key[key]
-        table = raw.setdefault(row.section, {})
-        if row.name in table and (key in origins) == bool(origin):
-            given = table[row.name]
-            numbers = isinstance(given, (int, float)) and isinstance(value, (int, float))
-            same = numbers and math.isclose(given, value, rel_tol=1e-9)
-            if not (same or given == value):
-                raise error(source, key, f"{given!r}{from_override(key, origins)} conflicts with solver.accuracy = "
-                            f"{name!r}{origin}, which sets {key} = {value!r}; remove one of the two")
-        if row.name not in table or key not in origins:
-            table[row.name] = value
-    return raw
-
-
 # ---------------------------------------------------------------- public API
 
 def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
@@ -420,10 +379,12 @@ def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
     """Validate a parsed scene (nested tables, as from tomllib) after applying key=value overrides."""
     if not isinstance(raw, dict):
         raise SceneError(f"{source}: expected a table of sections, got {describe(raw)}")
+    from workbench.core.presets import apply_preset  # the presets read the study registry
+
     rules = schema()
     raw, origins = rules.apply_overrides(raw, overrides, source)
     rules.check_structure(raw, source)
-    raw = _apply_preset(raw, source, origins)
+    raw = apply_preset(raw, source, origins, rules.by_key)
     values = rules.values(raw, source, origins)
     _check_rules(values, raw, source)
     sections = {

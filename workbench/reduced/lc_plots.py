@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.reduced import lc_shell
 from workbench.post.plots import _save, plt
+from workbench.reduced import lc_shell
 
 
 def rayleigh_plesset_plots(directory: Path, p: lc_shell.LCShell, forced, free: lc_shell.LCShell, decay, fit: dict) -> list[str]:

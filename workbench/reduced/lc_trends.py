@@ -18,11 +18,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from workbench.reduced import lc_plots, lc_shell
 from workbench.core.outputs import RunOutput
+from workbench.core.results import relative_error
 from workbench.core.scene import Scene
 from workbench.core.schema import field, ge, gt, le
-from workbench.reduced.rayleigh_plesset import require_environment, shell_model
+from workbench.reduced import lc_plots, lc_shell
+from workbench.reduced.lc_scene import require_environment, shell_model
 from workbench.studies.base import Study
 
 
@@ -141,7 +142,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     thin_model = _thickness(base, thin_h)
     limit = base.liquid_density * thin_model.inner_radius ** 2 / (2 * base.liquid_viscosity)
     reference = {"thin_shell_limit": {"relaxation_time_s": limit, "thickness_m": thin_h}}
-    error = {"thin_shell_limit": {"relaxation_time_s": abs(lc_shell.relaxation_time(thin_model) - limit) / limit}}
+    error = {"thin_shell_limit": {"relaxation_time_s": relative_error(lc_shell.relaxation_time(thin_model), limit)}}
     return {"converged": True, "dofs": 0, "results": results, "reference": reference, "error": error,
             "timings_s": {}, "files": files}
 

@@ -24,40 +24,18 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
-from workbench.reduced import lc_plots, lc_shell
-from workbench.solvers.dynamics import TS_REASONS
 from workbench.core.failures import StudyFailure
 from workbench.core.outputs import RunOutput
+from workbench.core.results import relative_error
 from workbench.core.scene import Scene
 from workbench.core.schema import field, ge, gt, le, lt
 from workbench.post.timeseries import damped_oscillation_fit
+from workbench.reduced import lc_plots, lc_shell
+from workbench.reduced.lc_scene import require_environment, shell_model
+from workbench.solvers.dynamics import TS_REASONS
 from workbench.studies.base import Study
 
-_NEEDED = {"gas": "the polytropic gas inside (kappa)", "ambient": "the ambient pressure P_0",
-           "liquid": "the liquid outside (rho_L, mu_L)"}
 _MAX_STEPS = 1_000_000
-
-
-def shell_model(scene: Scene, equation: str | None = None) -> lc_shell.LCShell:
-    """The model's parameters from a scene ([surface_tension], [ultrasound] absent: zero)."""
-    tension, sound = scene.surface_tension, scene.ultrasound
-    return lc_shell.LCShell(
-        inner_radius=scene.geometry.inner_radius, outer_radius=scene.geometry.outer_radius,
-        shell_density=scene.material.density, leslie_viscosity=scene.material.leslie_viscosity,
-        splay_constant=scene.material.splay_constant, isotropic_viscosity=scene.material.isotropic_viscosity,
-        polytropic_index=scene.gas.polytropic_index, ambient_pressure=scene.ambient.pressure,
-        liquid_density=scene.liquid.density, liquid_viscosity=scene.liquid.viscosity,
-        inner_tension=tension.inner if tension else 0.0, outer_tension=tension.outer if tension else 0.0,
-        amplitude=sound.amplitude if sound else 0.0, frequency=sound.frequency if sound else 0.0,
-        equation=equation or scene.study.equation,
-    )
-
-
-def require_environment(scene: Scene) -> None:
-    """The gas, ambient and liquid tables the model cannot do without."""
-    for name, what in _NEEDED.items():
-        if getattr(scene, name) is None:
-            raise ValueError(f"{scene.source}: [{name}]: study {scene.study.type!r} needs the [{name}] table, {what}")
 
 
 def check_oscillator(scene: Scene, p: lc_shell.LCShell) -> None:
@@ -182,10 +160,6 @@ def history_rows(p: lc_shell.LCShell, motion: Trajectory, linear_r1: np.ndarray)
             for t, r1, b, v, g, lin in zip(motion.t, motion.r1, r2, motion.v1, gas, linear_r1)]
 
 
-def _relative(value: float, reference: float) -> float:
-    return abs(value - reference) / abs(reference)
-
-
 def run(scene: Scene, out: RunOutput) -> dict:
     """Forced and free-decay runs of (4.44) with their linear references; returns the summary part."""
     log = out.log
@@ -219,7 +193,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         results.update({"max_radius": float(forced.r1.max()), "min_radius": float(forced.r1.min()),
                         "forced_steps": forced.steps, "forced_rejected_steps": forced.rejected})
         reference["linear_forced"] = {"max_radius": float(linear_r1.max()), "min_radius": float(linear_r1.min())}
-        error["linear_forced"] = {key: _relative(results[key] - r0, reference["linear_forced"][key] - r0)
+        error["linear_forced"] = {key: relative_error(results[key] - r0, reference["linear_forced"][key] - r0)
                                   for key in ("max_radius", "min_radius") if reference["linear_forced"][key] != r0}
         log(f"  {forced.steps} steps ({forced.rejected} rejected), {forced.seconds:.2f} s: R_1 in "
             f"[{forced.r1.min() * 1e6:.6g}, {forced.r1.max() * 1e6:.6g}] um; linear [{linear_r1.min() * 1e6:.6g}, "
@@ -257,9 +231,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     reference["linear"] = {"damped_frequency_hz": omega_d / (2 * math.pi), "natural_frequency_hz": omega_0 / (2 * math.pi),
                            "decay_rate": gamma_d}
     error["linear"] = {
-        "frequency_vs_damped": _relative(fit["angular_frequency"], omega_d),
-        "frequency_vs_natural": _relative(fit["angular_frequency"], omega_0),
-        "decay_rate": _relative(fit["decay_rate"], gamma_d),
+        "frequency_vs_damped": relative_error(fit["angular_frequency"], omega_d),
+        "frequency_vs_natural": relative_error(fit["angular_frequency"], omega_0),
+        "decay_rate": relative_error(fit["decay_rate"], gamma_d),
     }
     log(f"  {decay.steps} steps, {decay.seconds:.2f} s: fitted f = {fit['angular_frequency'] / (2 * math.pi) / 1e6:.6g} MHz "
         f"(linear damped {omega_d / (2 * math.pi) / 1e6:.6g}, error {error['linear']['frequency_vs_damped']:.2e}; "
