@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from types import ModuleType
 
 from mpi4py import MPI
 
@@ -13,6 +12,7 @@ from workbench.core.outputs import RunOutput, provenance
 from workbench.core.presets import run_accuracy
 from workbench.core.reference_check import reference_check, warning
 from workbench.core.scene import Scene
+from workbench.studies.base import Study
 
 
 def scene_numbers(scene: Scene) -> dict:
@@ -29,7 +29,7 @@ def scene_numbers(scene: Scene) -> dict:
     return {key: value for key, value in numbers.items() if value is not None}
 
 
-def run_scene(scene: Scene, study: ModuleType, directory: Path, comm, quiet: bool = False, argv=None,
+def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = False, argv=None,
               resume: bool = False) -> int:
     """Run ``scene`` into ``directory`` (``resume``: continue it from its checkpoint); 0 on success, 1 if the
     study failed, 3 if it was interrupted by SIGTERM after a checkpoint (the summary says why).
