@@ -27,8 +27,6 @@ SCENE=${SCENE:-}                          # a long run (e.g. runs/collapse.toml 
 OUT=${OUT:-results/${SLURM_JOB_NAME:-shell}}
 
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1   # one core per rank: no BLAS threads fighting the ranks
-# mpirun would SIGKILL the ranks 1 s after forwarding SIGTERM; give them time to write their checkpoint.
-export OMPI_MCA_odls_base_sigkill_timeout=60
 WORKBENCH=".venv/bin/workbench"
 
 if [ -n "$SCENE" ]; then

@@ -17,10 +17,8 @@ REPO = Path(__file__).resolve().parents[1]
 WORKBENCH = [sys.executable, "-m", "workbench"]
 HEADLINE = REPO / "runs" / "inflation.toml"
 #: The environment for mpirun as root (and more ranks than cores) in tests.
-#: Open MPI sends SIGKILL 1 s after forwarding SIGTERM (odls_base_sigkill_timeout); a checkpoint on a
-#: loaded machine can take longer, so the ranks get 60 s to write it and stop.
 MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1", OMPI_MCA_odls_base_sigkill_timeout="60")
+               OMPI_MCA_rmaps_base_oversubscribe="1")
 
 logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
 
