@@ -84,7 +84,7 @@ class History:
 
     A rewrite costs time in proportion to the rows, so ``append`` rewrites only once the run has spent
     REWRITE_SPACING times the last rewrite's cost since it: the rewrites stay under 1/REWRITE_SPACING of the
-    run time however long the history grows (measured without: 2000 rows of 29 columns, 260 s of rewriting).
+    run time however long the history grows (rewriting it at every step is quadratic in the steps).
     ``flush`` writes now; the runner flushes every history when the study ends or fails, a checkpoint before
     it is written.
     """

@@ -10,10 +10,9 @@ largest relative error against it is checked against
 ``study.reference_tolerance``; the summary says whether it passed and run.log
 warns when it did not.
 
-Measured (README "Hard cases"): converged, adequate discretisations are within
-2.2e-4 of the 1D inflation (the coarsest, h = 0.5 R_I: 2.2e-4), of the
-breathing root and of the full-shell state of the open shell (4e-4); the
-inadequate ones above are at 3.6e-3 or more. Hence the default 1e-3.
+The default, 1e-3, separates the two groups of docs/hard_cases.md: adequate
+discretisations are within a few 1e-4 of these references, the inadequate
+ones at a few 1e-3 or more.
 """
 
 from __future__ import annotations
