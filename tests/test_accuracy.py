@@ -13,7 +13,8 @@ import pytest
 from conftest import REPO, command, run_in_process
 from workbench.core import accuracy, presets
 from workbench.core.ladder import Family, Ladder
-from workbench.core.scene import SceneError, load_scene, scene_from_dict
+from workbench.core.scene_format import load_scene, scene_from_dict
+from workbench.core.schema import SceneError
 from workbench.studies import registry
 
 RUNS = REPO / "runs"

@@ -159,7 +159,7 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     within 2 % (measured 0.1 % at resonance); off resonance it is several
     times smaller, so the check follows the resonance curve.
     """
-    from workbench.core.scene import load_scene
+    from workbench.core.scene_format import load_scene
     from workbench.core.spherical import bubble_reference
     from workbench.references.bubble import breathing_frequency, forced_response
 

@@ -163,7 +163,8 @@ def test_full_shell_with_an_imperfection_buckles_and_is_flagged(tmp_path):
 @pytest.mark.fast
 def test_imperfection_keys_are_checked_before_meshing():
     """An odd-degree imperfection on an octant (not symmetric about z = 0) and one on the open shell are refused in one line."""
-    from workbench.core.scene import SceneError, load_scene
+    from workbench.core.scene_format import load_scene
+    from workbench.core.schema import SceneError
 
     with pytest.raises(SceneError, match=r"geometry.imperfection_degree: an odd degree \(5\)"):
         load_scene(REPO / "runs" / "collapse.toml", ["geometry.imperfection=0.01", "geometry.imperfection_degree=5"])

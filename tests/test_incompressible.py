@@ -77,7 +77,7 @@ def test_auto_formulation_follows_nu(nu, expected):
     """solver.formulation = "auto" keeps the displacement form for the headline nu = 0.48 (its numbers must not
     change) and switches to the mixed form from nu = 0.495 up; an explicit choice wins."""
     from workbench.core.model import formulation
-    from workbench.core.scene import load_scene
+    from workbench.core.scene_format import load_scene
 
     scene = load_scene(HARD / "incompressible_inflation.toml", [f"material.poisson_ratio={nu}"])
     assert formulation(scene) == expected
@@ -164,7 +164,7 @@ def test_mixed_inertia_count_is_the_eigenvalue_count():
     from mpi4py import MPI
 
     from workbench.core.model import resolve
-    from workbench.core.scene import load_scene
+    from workbench.core.scene_format import load_scene
     from workbench.fem.problem import build
     from workbench.solvers import mixed
     from workbench.solvers.eigen import count_below, solve_eigenproblem

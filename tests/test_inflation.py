@@ -10,7 +10,7 @@ from mpi4py import MPI
 from conftest import HEADLINE, command, run_in_process, summaries_serial_and_two_ranks
 from workbench.core.model import resolve
 from workbench.core.outputs import Log
-from workbench.core.scene import load_scene
+from workbench.core.scene_format import load_scene
 from workbench.fem import compat
 from workbench.fem.problem import build
 from workbench.references import radial

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, assert_finite_outputs, command
-from workbench.core.scene import load_scene
+from workbench.core.scene_format import load_scene
 from workbench.references import breathing, radial, radial_dynamics
 
 SCENE = REPO / "runs" / "hard" / "large_collapse.toml"

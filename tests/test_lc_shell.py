@@ -12,7 +12,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
-from workbench.core.scene import SceneError, load_scene
+from workbench.core.scene_format import load_scene
+from workbench.core.schema import SceneError
 from workbench.reduced import lc_shell
 from workbench.reduced.rayleigh_plesset import integrate, shell_model
 from workbench.studies import registry

@@ -14,7 +14,7 @@ import pytest
 
 from conftest import REPO
 from workbench.core.model import resolve
-from workbench.core.scene import load_scene
+from workbench.core.scene_format import load_scene
 
 RUNS = REPO / "runs"
 GAMMA = 7.416198487095663e-9  # s

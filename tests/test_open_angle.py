@@ -10,7 +10,7 @@ import pytest
 
 from conftest import REPO, command, run_in_process, summaries_serial_and_two_ranks
 from workbench.core import checks
-from workbench.core.scene import load_scene
+from workbench.core.scene_format import load_scene
 from workbench.references import radial
 
 TRACTION = REPO / "runs" / "open_angle.toml"

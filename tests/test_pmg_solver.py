@@ -10,7 +10,7 @@ from petsc4py import PETSc
 from conftest import HEADLINE, summaries_serial_and_two_ranks
 from forms import residual
 from workbench.core.model import resolve
-from workbench.core.scene import load_scene
+from workbench.core.scene_format import load_scene
 from workbench.fem import compat
 from workbench.fem.measures import Measures
 from workbench.fem.problem import ShellProblem, build

@@ -5,7 +5,7 @@ import copy
 import pytest
 
 from test_scene import VALID
-from workbench.core.scene import scene_from_dict, schema
+from workbench.core.scene_format import scene_from_dict, schema
 from workbench.core.schema import Field
 from workbench.studies import registry
 from workbench.studies.base import Study

@@ -7,9 +7,10 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from workbench.core.scene import DERIVED, EFFECTS, SceneError, load_scene, scene_from_dict, schema
+from workbench.core.scene import DERIVED, EFFECTS
 from workbench.core.scene_docs import reference_markdown
-from workbench.core.schema import Bound
+from workbench.core.scene_format import load_scene, scene_from_dict, schema
+from workbench.core.schema import Bound, SceneError
 
 pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test)
 

@@ -316,7 +316,8 @@ def write_readme(readme: Path, region: str) -> None:
 def study_accuracy_command(args, comm, say) -> int:
     """``workbench study accuracy``: validate every level of every scene (exit 2), then run the ladders."""
     from workbench.core.prepare import prepare
-    from workbench.core.scene import SceneError, load_scene
+    from workbench.core.scene_format import load_scene
+    from workbench.core.schema import SceneError
     from workbench.studies import registry
 
     if comm.size > 1:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from workbench.core.prepare import prepare
-from workbench.core.scene import SceneError
+from workbench.core.schema import SceneError
 
 
 def _parser() -> argparse.ArgumentParser:

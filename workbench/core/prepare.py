@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.core.model import Model, resolve
-from workbench.core.scene import Scene, load_scene
+from workbench.core.scene import Scene
+from workbench.core.scene_format import load_scene
 from workbench.studies import registry
 from workbench.studies.base import Study
 

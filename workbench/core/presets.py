@@ -23,8 +23,8 @@ no thinner shell, no larger load, no effects); the tests check that it
 bounds the true error there and on a thicker, more compressible shell and a
 smaller load, within the band stated in ``tests/test_accuracy.py``.
 
-No DOLFINx and no ``workbench.core.scene`` import here: the scene loader calls ``apply_preset``
-while it reads a file. The study registry is imported lazily (the studies import the scene loader).
+No DOLFINx here: the scene loader (``workbench.core.scene_format``) calls ``apply_preset`` while it
+reads a file.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.core.schema import copy_tables, error, from_override
+from workbench.studies import registry
 
 ESTIMATE_FACTOR = 2.0
 # The coarsest mesh (units of R_I) a preset may use: on h = 0.3 the solve converges (the ladders run without
@@ -53,17 +54,15 @@ def measured_ladder(study) -> dict | None:
 
 @functools.cache
 def _read_ladder(study: str) -> dict | None:
-    from workbench.studies.registry import STUDIES
 
     path = LADDERS / f"{study}.json"
-    return json.loads(path.read_text()) if study in {s.name for s in STUDIES} and path.is_file() else None
+    return json.loads(path.read_text()) if study in {s.name for s in registry.STUDIES} and path.is_file() else None
 
 
 def with_presets() -> tuple[str, ...]:
     """The studies that have measured presets, in registry order."""
-    from workbench.studies.registry import STUDIES
 
-    return tuple(s.name for s in STUDIES if measured_ladder(s.name) is not None)
+    return tuple(s.name for s in registry.STUDIES if measured_ladder(s.name) is not None)
 
 
 def measured_shell(scene) -> dict:
@@ -93,13 +92,12 @@ def effective_settings(scene) -> dict:
     """The scene's mesh size (units of R_I, the automatic one resolved), degree, order, sector, and the study.* keys
     its study's ladder varies (collapse: steps per period, rho_inf)."""
     from geometry.shell import default_mesh_size
-    from workbench.studies.registry import study
 
     g, s = scene.geometry, scene.solver
     values = {"geometry.mesh_size": g.mesh_size / g.inner_radius if g.mesh_size else default_mesh_size(scene.outer_ratio),
               "solver.element_degree": s.element_degree, "geometry.geometric_order": g.geometric_order,
               "geometry.sector": g.sector}
-    ladder = study(scene.study.type).ladder
+    ladder = registry.study(scene.study.type).ladder
     varied = {key for family in ladder.families for level in family.levels for key in level} if ladder else set()
     values.update({key: getattr(scene.study, key.partition(".")[2]) for key in sorted(varied) if key.startswith("study.")})
     return values

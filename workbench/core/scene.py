@@ -5,7 +5,7 @@ rows below hold one ``Field`` per key (dotted key, type, unit, default, checks, 
 converts, checks and overrides them is ``workbench.core.schema``, the "Scene reference"
 documentation is ``workbench.core.scene_docs``. Adding a key is adding one row, and adding a section
 is one ``SECTIONS`` entry plus its rows. The ``study.*`` rows only one study reads are that study's
-(``Study.fields``, ``workbench.studies``): ``schema()`` takes them from the registry on first use.
+(``Study.fields``, ``workbench.studies``): ``workbench.core.scene_format`` adds them and loads files.
 
 Plain numbers are SI base units. Nondimensional values (``material.beta``,
 ``outer_ratio``, ``pressure_ratio``) are derived from the inputs and reported,
@@ -15,25 +15,18 @@ never read from the file.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import operator
-import tomllib
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from forms.parameters import beta_from_poisson
 from workbench.core.schema import (
     FILE_STEM,
     REQUIRED,
     Field,
     Pattern,
-    SceneError,
-    Schema,
-    describe,
     error,
     field,
     ge,
@@ -79,7 +72,7 @@ _OPEN = ("geometry.sector", ("open-quarter",))
 _NAME = Pattern(r"[^/\\.][^/\\]*", "a plain name (not empty, no `/` or `\\`, not starting with `.`)")
 
 # The rows of the sections before [study].
-_BEFORE_STUDY: tuple[Field, ...] = (
+ROWS_BEFORE_STUDY: tuple[Field, ...] = (
     field("scene.name", str, "", FILE_STEM, _NAME, doc="name of the run; results go to `results/<scene.name>` by default"),
     field("scene.description", str, "", "", doc="free text: what the scene is for"),
     field("geometry.inner_radius", float, "m", REQUIRED, gt(0), doc="inner radius R_I of the undeformed shell"),
@@ -152,7 +145,7 @@ _BEFORE_STUDY: tuple[Field, ...] = (
 )
 
 # The study.* rows every study reads; study.type, whose values the registry lists, comes first.
-_STUDY_COMMON: tuple[Field, ...] = (
+COMMON_STUDY_ROWS: tuple[Field, ...] = (
     field("study.load_steps", int, "1", 10, ge(1), doc="number of equal load increments"),
     field("study.max_cutbacks", int, "1", 6, ge(0), doc="times a failed load increment may be cut back before the study fails"),
     field("study.reference_tolerance", float, "1", 1e-3, gt(0),
@@ -162,7 +155,7 @@ _STUDY_COMMON: tuple[Field, ...] = (
 )
 
 # The rows of the sections after [study].
-_AFTER_STUDY: tuple[Field, ...] = (
+ROWS_AFTER_STUDY: tuple[Field, ...] = (
     field("solver.element_degree", (1, 2), "1", 2, doc="polynomial degree of the displacement element"),
     field("solver.quadrature_degree", int, "1", 4, ge(1), le(8), doc="quadrature degree of the weak form"),
     field("solver.formulation", ("auto", "displacement", "mixed"), "", "auto",
@@ -221,60 +214,6 @@ DERIVED: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def _study_rows() -> tuple[Field, ...]:
-    """study.type, the common study.* rows, then each study's own rows in registry order.
-
-    A study's row applies only to the studies that list it, unless it has a condition of its own."""
-    from workbench.studies.registry import STUDIES  # not at import time: the studies import this module
-
-    owners: dict[str, list[str]] = {}
-    rows: dict[str, Field] = {}
-    for study in STUDIES:
-        for row in study.fields:
-            if rows.setdefault(row.key, row) != row:
-                raise ValueError(f"study {study.name!r} declares {row.key} unlike another study does")
-            owners.setdefault(row.key, []).append(study.name)
-    owned = tuple(row if row.when else dataclasses.replace(row, when=("study.type", tuple(owners[key])))
-                  for key, row in rows.items())
-    names = tuple(study.name for study in STUDIES)
-    return (field("study.type", names, "", REQUIRED, doc="which study to run"), *_STUDY_COMMON, *owned)
-
-
-@functools.cache
-def schema() -> Schema:
-    """The scene schema: every section and row, in the order they are checked (assembled on first use)."""
-    return Schema(SECTIONS, (*_BEFORE_STUDY, *_study_rows(), *_AFTER_STUDY), optional=EFFECTS)
-
-
-# ------------------------------------------------------- generated dataclasses
-
-def _beta(material: Any) -> float | None:
-    """ν/(1−2ν) = λ/(2μ), dimensionless; None for a model without ν."""
-    return None if material.poisson_ratio is None else beta_from_poisson(material.poisson_ratio)
-
-
-def _rebuild(section: str, values: dict[str, Any]) -> Any:
-    """A section's instance from its values: how pickle reaches the section classes, made on first use."""
-    return _classes()[section](**values)
-
-
-def _reducer(section: str):
-    def reduce(self: Any) -> tuple:
-        return _rebuild, (section, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
-    return reduce
-
-
-@functools.cache
-def _classes() -> dict[str, type]:
-    """One frozen dataclass per section but [scene] (whose keys are Scene's own attributes)."""
-    return {
-        section: schema().section_class(section, __name__, __reduce__=_reducer(section),
-                                         **({"beta": property(_beta)} if section == "material" else {}))
-        for section in SECTIONS
-        if section != "scene"
-    }
-
-
 class _SceneMethods:
     """Derived values and serialisation of a Scene."""
 
@@ -322,8 +261,8 @@ class _SceneMethods:
 
         Keys that do not apply (another model's constants) and absent effects are left out,
         so the result loads back as the same scene."""
-        out = {"scene": {f.name: getattr(self, f.name) for f in schema().rows("scene")}}
-        for section in _classes():
+        out = {"scene": {f.name: getattr(self, f.name) for f in ROWS_BEFORE_STUDY if f.section == "scene"}}
+        for section in (s for s in SECTIONS if s != "scene"):
             if (table := getattr(self, section)) is not None:
                 out[section] = {k: v for k, v in dataclasses.asdict(table).items() if v is not None}
         return out
@@ -340,7 +279,7 @@ class _SceneMethods:
 
 Scene = dataclasses.make_dataclass(
     "Scene",
-    [(f.name, f.type) for f in _BEFORE_STUDY if f.section == "scene"]
+    [(f.name, f.type) for f in ROWS_BEFORE_STUDY if f.section == "scene"]
     + [(section, section.title()) for section in SECTIONS if section != "scene"]
     + [("source", Path, dataclasses.field(compare=False))],
     bases=(_SceneMethods,),
@@ -356,7 +295,7 @@ Scene.__doc__ = (
 
 # ---------------------------------------------------------------- domain rules
 
-def _check_rules(values: dict[str, Any], raw: dict[str, Any], source: str) -> None:
+def check_rules(values: dict[str, Any], raw: dict[str, Any], source: str) -> None:
     """The rules between keys and sections that single rows cannot state."""
     for effect, needs in EFFECT_NEEDS.items():
         missing = [need for need in needs if effect in raw and need not in raw]
@@ -370,45 +309,3 @@ def _check_rules(values: dict[str, Any], raw: dict[str, Any], source: str) -> No
         raise error(source, "geometry.imperfection_degree", f"an odd degree ({values['geometry.imperfection_degree']}) "
                     "is not symmetric about z = 0, which the octant's symmetry plane imposes; use an even degree or "
                     "geometry.sector = \"full\"")
-
-
-# ---------------------------------------------------------------- public API
-
-def scene_from_dict(raw: dict[str, Any], source: str = "<dict>",
-                    overrides: Sequence[str] = ()) -> Scene:
-    """Validate a parsed scene (nested tables, as from tomllib) after applying key=value overrides."""
-    if not isinstance(raw, dict):
-        raise SceneError(f"{source}: expected a table of sections, got {describe(raw)}")
-    from workbench.core.presets import apply_preset  # the presets read the study registry
-
-    rules = schema()
-    raw, origins = rules.apply_overrides(raw, overrides, source)
-    rules.check_structure(raw, source)
-    raw = apply_preset(raw, source, origins, rules.by_key)
-    values = rules.values(raw, source, origins)
-    _check_rules(values, raw, source)
-    sections = {
-        section: cls(**{f.name: values[f.key] for f in rules.rows(section)})
-        if section not in EFFECTS or section in raw else None
-        for section, cls in _classes().items()
-    }
-    top = {f.name: values[f.key] for f in rules.rows("scene")}
-    return Scene(**top, **sections, source=Path(source))
-
-
-def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
-    """Read, override and validate a scene file; raise SceneError with a one-line message."""
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneError(f"{source}: no such scene file") from None
-    except UnicodeDecodeError:
-        raise SceneError(f"{source}: not UTF-8 text") from None
-    except OSError as exc:
-        raise SceneError(f"{source}: cannot read: {exc.strerror}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from None
-    return scene_from_dict(raw, source, overrides)

@@ -9,7 +9,8 @@ from typing import Any
 
 import tomli_w
 
-from workbench.core.scene import DERIVED, EFFECT_NEEDS, EFFECTS, schema
+from workbench.core.scene import DERIVED, EFFECT_NEEDS, EFFECTS
+from workbench.core.scene_format import schema
 from workbench.core.schema import Field, Sentinel
 
 

@@ -45,7 +45,8 @@ from typing import TYPE_CHECKING
 from mpi4py import MPI
 
 from workbench.core.outputs import to_json, write_atomic
-from workbench.core.scene import Scene, SceneError
+from workbench.core.scene import Scene
+from workbench.core.schema import SceneError
 
 if TYPE_CHECKING:
     from workbench.studies.base import Study

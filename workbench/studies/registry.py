@@ -2,8 +2,8 @@
 
 Adding a study is one module that ends with ``STUDY = Study(...)``
 (``workbench.studies.base``), its scene file under ``runs/``, and one line in
-``MODULES``. Every study module is imported here, so core modules import
-this registry lazily (inside functions): the studies import ``workbench.core``.
+``MODULES``. Every study module is imported here; the modules that need the
+studies (the scene format, presets, cli, runner, sweep, accuracy) sit above it.
 """
 
 from __future__ import annotations
