@@ -224,6 +224,7 @@ def test_forcing_that_collapses_the_bubble_fails_cleanly(tmp_path):
     assert "NaN" not in (tmp_path / "out" / "summary.json").read_text()
 
 
+@pytest.mark.mpi
 def test_two_ranks_give_the_serial_summary(tmp_path):
     """The ODE runs redundantly on every rank: mpirun -n 2 must give the serial numbers, written once."""
     summaries = summaries_serial_and_two_ranks(tmp_path, SCENE, ["study.forcing_periods=3"])
