@@ -65,18 +65,21 @@ def test_check_reports_derived_values():
     assert "effects: none" in result.stdout
 
 
-def test_rerun_moves_the_previous_run_aside(tmp_path):
-    """A rerun never mixes files: the earlier run's directory becomes <dir>.previous."""
+def test_rerun_keeps_the_earlier_result_as_a_numbered_sibling(tmp_path):
+    """A rerun never mixes or deletes files: each earlier result moves to the first free <dir>.N."""
     out = tmp_path / "out"
     args = ["run", str(HEADLINE), "--out", str(out), "--quiet", "--set", "geometry.mesh_size=1.2e-7",
             "--set", "study.load_steps=1", "--set", "load.inner_pressure=2e4"]
     assert command(args).returncode == 0
     (out / "stale.txt").write_text("from the first run")
     assert command(args).returncode == 0
+    assert command(args).returncode == 0
     assert not (out / "stale.txt").exists()
-    assert (tmp_path / "out.previous" / "stale.txt").exists()
+    assert (tmp_path / "out.1" / "stale.txt").read_text() == "from the first run"
+    assert (tmp_path / "out.2" / "summary.json").is_file() and not (tmp_path / "out.3").exists()
+    assert "kept as" in (out / "run.log").read_text()
     expected = {"summary.json", "resolved_scene.toml", "provenance.json", "history.csv", "history.h5",
-                "run.log", "fields.xdmf", "fields.h5", "inflation_profiles.png", "load_curve.png"}
+                "run.log", "fields.xdmf", "fields.h5", "inflation_profiles.png", "load_curve.png", ".workbench-result"}
     assert expected <= {p.name for p in out.iterdir()}
 
 

@@ -1,4 +1,8 @@
-"""The one kind of error a study raises when its numerics fail (not a bug: a result it cannot defend)."""
+"""The errors the workbench tells a user about in one line (not bugs, which get a traceback)."""
+
+
+class InputError(ValueError):
+    """Bad input (scene, key, value, path): one line naming the key or path and what to try; exit status 2."""
 
 
 class StudyFailure(RuntimeError):

@@ -2,9 +2,13 @@
 
 Only rank 0 writes files other than the collective field files. Every file
 but the field files is written to a temporary name and renamed, so a killed
-run never leaves a half-written summary or history. A rerun into a
-directory that holds an earlier run first moves that run to
-``<dir>.previous`` (replacing an older one), so old and new files never mix.
+run never leaves a half-written summary or history.
+
+A result directory is marked as the workbench's own by a MARKER file. A run
+writes into a new or empty directory, or into one that holds an earlier
+result: that result is first moved to the first free numbered sibling
+``<dir>.1``, ``<dir>.2``, ... and never deleted. A non-empty directory
+without the marker is the user's and is refused, untouched.
 """
 
 from __future__ import annotations
@@ -15,7 +19,6 @@ import io
 import json
 import os
 import platform
-import shutil
 import subprocess
 import sys
 import time
@@ -28,9 +31,13 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
+from workbench.core.failures import InputError
 from workbench.fem import compat
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
+
+#: The file that marks a directory as a workbench result (it names the scene and the date).
+MARKER = ".workbench-result"
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
@@ -158,14 +165,10 @@ class RunOutput:
         self.directory = Path(directory)
         self.comm = comm
         self.resume = resume  # continue the run in directory from its checkpoint: keep its files
-        if comm.rank == 0 and not resume:
-            if self.directory.exists() and any(self.directory.iterdir()):
-                previous = self.directory.with_name(self.directory.name + ".previous")
-                shutil.rmtree(previous, ignore_errors=True)
-                self.directory.rename(previous)
-            self.directory.mkdir(parents=True, exist_ok=True)
-        comm.barrier()
+        claim = on_rank_0(comm, lambda: claim_directory(self.directory, resume))
         self.log = Log(comm, self.directory / "run.log", quiet=quiet)
+        if claim:
+            self.log(claim)
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
 
@@ -215,6 +218,62 @@ class RunOutput:
                 self.log(f"warning: {warnings[-1]}")
         self._deferred.clear()
         return files, warnings
+
+
+def claim_directory(directory: Path, resume: bool = False, keep: bool = False) -> str:
+    """Make ``directory`` this run's (rank 0): create it, or move an earlier result in it aside; returns what
+    was done with an earlier result ("" if none). Raises InputError, before anything is changed, for a path
+    that is a file, the working directory or above it, not writable, or a non-empty directory that is not a
+    workbench result. ``resume``: the directory must hold a result, continued in place; ``keep``: a result
+    in it is continued in place (a sweep's cases)."""
+    directory = Path(directory)
+    where = f"--out {directory}"
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{where}: is a file, not a directory; name a new or empty directory")
+    if Path.cwd().resolve().is_relative_to(directory.resolve()):
+        raise InputError(f"{where}: is the working directory or above it; name a new or empty directory for the results")
+    entries = sorted(p.name for p in directory.iterdir()) if directory.is_dir() else []
+    ours = MARKER in entries
+    if resume:
+        if not ours:
+            raise InputError(f"{where}: --resume: holds no workbench result ({MARKER} missing)")
+        return ""
+    if entries and not ours:
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise InputError(f"{where}: is not empty ({shown}) and is not a workbench result ({MARKER} missing); it is "
+                         f"left untouched: name a new or empty directory")
+    existing = next(p for p in (directory.resolve(), *directory.resolve().parents) if p.exists())
+    if existing.is_dir() and not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"{where}: {existing} is not writable; name a directory you can write to")
+    kept = ""
+    try:
+        if entries and not keep:
+            number = 1
+            while directory.with_name(f"{directory.name}.{number}").exists():
+                number += 1
+            sibling = directory.with_name(f"{directory.name}.{number}")
+            directory.rename(sibling)
+            kept = f"the earlier result in {directory} is kept as {sibling}"
+        directory.mkdir(parents=True, exist_ok=True)
+        stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        write_atomic(directory / MARKER, to_json({"workbench": "result directory", "created": stamp}))
+    except OSError as error:
+        raise InputError(f"{where}: cannot write there ({error.strerror or error}); name a directory you can write to") from None
+    return kept
+
+
+def on_rank_0(comm: MPI.Comm, action: Callable[[], str]) -> str:
+    """Run ``action`` on rank 0 and give its result, or raise its InputError, on every rank (no rank waits)."""
+    result: tuple[str, str | None] = ("", None)
+    if comm.rank == 0:
+        try:
+            result = (action(), None)
+        except InputError as error:
+            result = ("", str(error))
+    result = comm.bcast(result, root=0)
+    if result[1] is not None:
+        raise InputError(result[1])
+    return result[0]
 
 
 def provenance(comm: MPI.Comm, argv: list[str] | None = None) -> dict:

@@ -19,8 +19,10 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from workbench.core.failures import InputError
 
-class SceneError(ValueError):
+
+class SceneError(InputError):
     """An invalid scene file or override; ``str(err)`` is one line naming the file and the key."""
 
 

@@ -44,7 +44,8 @@ from typing import TYPE_CHECKING
 
 from mpi4py import MPI
 
-from workbench.core.outputs import to_json, write_atomic
+from workbench.core.failures import InputError
+from workbench.core.outputs import claim_directory, on_rank_0, to_json, write_atomic
 from workbench.core.scene import Scene
 from workbench.core.schema import SceneError
 
@@ -245,9 +246,7 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
 
     start = time.perf_counter()
     out = Path(out)
-    if comm.rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-    comm.barrier()
+    on_rank_0(comm, lambda: claim_directory(out, keep=True))  # a rerun continues the sweep's own directory
     sub, mine = _assignment(sweep, comm)
     ran = skipped = 0
     for case in mine:
@@ -260,6 +259,11 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
             if run_scene(case.scene, case.study, directory, sub, quiet=True, resume=_resumable(case, directory),
                          argv=["workbench", "sweep", str(sweep.source)]) == INTERRUPTED:
                 break  # SIGTERM: the case checkpointed; a rerun of the sweep resumes it
+        except InputError as error:  # the case's directory is not the workbench's: leave it untouched
+            if sub.rank == 0:
+                say(f"  case {case.index} {case.directory_name}: refused: {error}")
+            ran += 1
+            continue
         except Exception as error:  # noqa: BLE001 - one broken case must not stop the others
             reason = f"{type(error).__name__}: {error}".splitlines()[0]
             if sub.rank == 0:
