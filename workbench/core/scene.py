@@ -20,6 +20,7 @@ import operator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from workbench.core.schema import (
@@ -295,8 +296,38 @@ Scene.__doc__ = (
 
 # ---------------------------------------------------------------- domain rules
 
+#: Thinnest shell, (R_O - R_I)/R_I, whose thickness double-precision coordinates in units of R_I still resolve
+#: (their rounding, 2e-16, is then 2e-8 of the thickness).
+MIN_THICKNESS_RATIO = 1e-8
+
+
+def check_scales(values: dict[str, Any], source: str) -> None:
+    """The nondimensional numbers and SI scales a run is stated in must be finite, nonzero doubles."""
+    inner, outer = values["geometry.inner_radius"], values["geometry.outer_radius"]
+    keys = "geometry.inner_radius, geometry.outer_radius"
+    with np.errstate(all="ignore"):
+        ratio = np.float64(outer) / np.float64(inner)
+        if not np.isfinite(ratio**3):
+            raise error(source, "geometry.outer_radius", f"R_O/R_I = {ratio:.3g}: its cube (in the volumes and the "
+                        "references) overflows double precision; this is no shell")
+        if ratio - 1.0 < MIN_THICKNESS_RATIO:
+            raise error(source, "geometry.outer_radius", f"(R_O - R_I)/R_I = {ratio - 1.0:.3g} is below "
+                        f"{MIN_THICKNESS_RATIO:g}: coordinates in units of R_I cannot resolve the thickness")
+        mu = values.get("material.shear_modulus")
+        if mu is None:
+            return
+        scales = {"energy scale mu R_I^3": mu * np.float64(inner) ** 3,
+                  "time scale sqrt(rho R_I^2/mu)": np.sqrt(values["material.density"] * np.float64(inner) ** 2 / mu),
+                  "pressure ratio p/mu": np.float64(values.get("load.inner_pressure") or 0.0) / mu}
+    for name, value in scales.items():
+        if not np.isfinite(value) or (value == 0 and "pressure" not in name):
+            raise error(source, f"{keys}, material.shear_modulus, material.density, load.inner_pressure",
+                        f"the {name} is {value:g} in double precision; use SI base units (m, Pa, kg/m^3)")
+
+
 def check_rules(values: dict[str, Any], raw: dict[str, Any], source: str) -> None:
     """The rules between keys and sections that single rows cannot state."""
+    check_scales(values, source)
     for effect, needs in EFFECT_NEEDS.items():
         missing = [need for need in needs if effect in raw and need not in raw]
         if missing:
