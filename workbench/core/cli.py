@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import traceback
 from pathlib import Path
 
+from workbench.core.failures import InputError
 from workbench.core.prepare import prepare
-from workbench.core.schema import SceneError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,7 +45,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit statuses other than 0 (success), 1 (a study failed: its summary says why) and 3 (SIGTERM, checkpointed).
+USER_ERROR = 2  # bad input: a scene key, a path, a checkpoint that is not the scene's
+INTERRUPTED_BY_SIGINT = 130  # Ctrl-C, the shell's convention 128 + SIGINT
+BUG = 70  # an exception the workbench did not expect (sysexits' EX_SOFTWARE); the traceback is printed
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line; every error ends every rank, with one line (a traceback only for a bug)."""
     args = _parser().parse_args(argv)
     logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
     from mpi4py import MPI
@@ -55,6 +63,41 @@ def main(argv: list[str] | None = None) -> int:
         if comm.rank == 0:
             print(message, file=stream, flush=True)
 
+    try:
+        return _command(args, comm, say)
+    except InputError as error:  # raised alike on every rank: validation and on_rank_0 decisions are collective
+        say(f"error: {error}", sys.stderr)
+        return USER_ERROR
+    except KeyboardInterrupt:
+        say("interrupted by SIGINT (Ctrl-C)", sys.stderr)
+        return _end_all_ranks(comm, INTERRUPTED_BY_SIGINT)
+    except OSError as error:  # the file system refused a write or read the run needed
+        _say_on_any_rank(comm, f"error: {error.filename or ''}: {error.strerror or error}")
+        return _end_all_ranks(comm, USER_ERROR)
+    except Exception as error:  # noqa: BLE001 - the one place a bug is reported
+        traceback.print_exc()
+        _say_on_any_rank(comm, f"error: internal error ({type(error).__name__}), a bug in the workbench rather than in "
+                               f"the scene: please report it with the traceback above and the scene file")
+        return _end_all_ranks(comm, BUG)
+
+
+def _say_on_any_rank(comm, message: str) -> None:
+    """One line on stderr from the rank that failed (the others may not know), naming it when it is not rank 0."""
+    prefix = f"[rank {comm.rank}] " if comm.size > 1 and comm.rank else ""
+    print(prefix + message, file=sys.stderr, flush=True)
+
+
+def _end_all_ranks(comm, status: int) -> int:
+    """``status`` for the caller; under MPI every rank is ended now, since the others may wait in a collective."""
+    if comm.size > 1:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        comm.Abort(status)
+    return status
+
+
+def _command(args: argparse.Namespace, comm, say) -> int:
+    """Dispatch one command; user errors are raised as InputError."""
     if args.command == "sweep":
         return _sweep(args, comm, say)
     if args.command == "study":
@@ -65,9 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         args.overrides.append(f"solver.accuracy={args.accuracy!r}")
     try:
         prepared = prepare(args.scene, args.overrides)
-    except (SceneError, ValueError) as error:
-        say(f"error: {error}", sys.stderr)
-        return 2
+    except ValueError as error:  # a study's physical checks raise ValueError: the same one line
+        raise InputError(str(error)) from None
     scene, study = prepared.scene, prepared.study
     if args.command == "check":
         derived = ", ".join(f"{key} = {value:.6g}" for key, value in scene.derived().items())
@@ -85,8 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"{args.scene}: --resume: study {scene.study.type!r} writes no checkpoints")
             check_resumable(directory, scene.to_toml())
         except ValueError as error:
-            say(f"error: {error}", sys.stderr)
-            return 2
+            raise InputError(str(error)) from None
     return run_scene(scene, study, directory, comm, quiet=args.quiet, argv=sys.argv, resume=args.resume)
 
 
@@ -97,7 +138,6 @@ def _sweep(args: argparse.Namespace, comm, say) -> int:
     try:
         sweep = load_sweep(args.sweep)
     except SweepError as error:
-        say(f"error: {error}", sys.stderr)
-        return 2
+        raise InputError(str(error)) from None
     say(f"sweep {sweep.name}: {len(sweep.cases)} cases, {sweep.parallel} over {comm.size} rank(s)")
     return run_sweep(sweep, args.out or Path("results") / sweep.name, comm, say)
