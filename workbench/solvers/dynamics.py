@@ -42,7 +42,7 @@ from workbench.core.failures import StudyFailure
 from workbench.fem import compat
 from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
 from workbench.fem.discretisation import Discretisation
-from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
+from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings, lag_jacobian
 
 TS_REASONS = {getattr(PETSc.TS.ConvergedReason, n): n for n in dir(PETSc.TS.ConvergedReason) if n.isupper()}
 
@@ -174,8 +174,7 @@ class Elastodynamics:
         options.setValue(f"{prefix}ts_adapt_type", "basic" if s.adaptive else "none")
         options.setValue(f"{prefix}snes_linesearch_type", s.newton.line_search)
         if s.lags_jacobian:
-            options.setValue(f"{prefix}snes_lag_jacobian", s.refactor_every)
-            options.setValue(f"{prefix}snes_lag_jacobian_persists", True)
+            lag_jacobian(prefix, s.refactor_every)
         ts.setType("alpha2")
         ts.setI2Function(self._assemble_residual, self._b)
         if self.coupling:
@@ -243,10 +242,7 @@ class Elastodynamics:
         """Switch the lagged Jacobian off (a resumed run's first step) or back on."""
         if not self.settings.lags_jacobian:
             return
-        prefix = self.ts.getOptionsPrefix()
-        options = PETSc.Options()
-        options.setValue(f"{prefix}snes_lag_jacobian", self.settings.refactor_every if lag else 1)
-        options.setValue(f"{prefix}snes_lag_jacobian_persists", lag)
+        lag_jacobian(self.ts.getOptionsPrefix(), self.settings.refactor_every if lag else 1)
         self.ts.getSNES().setFromOptions()
 
     def _resume(self, state: DynamicsState, U: PETSc.Vec, V: PETSc.Vec) -> None:

@@ -186,6 +186,7 @@ class NewtonSolver:
         self._A = compat.create_matrix(self._jacobian)
         self._x = self._b.duplicate()
         self.snes = newton_snes(comm, settings, f"workbench_newton_{id(self)}_")
+        self._jacobian_stale = False  # True after a failed solve when Jacobians are lagged
         self.snes.setFunction(self._assemble_residual, self._b)
         if coupling:
             self._operator = LowRankOperator(self._A)
@@ -231,6 +232,10 @@ class NewtonSolver:
         start = time.perf_counter()
         self._fields_to_vector(self._x)
         assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
+        fresh = self._jacobian_stale  # the lagged Jacobian was built at a failed solve's iterates: not again
+        if fresh:
+            lag_jacobian(self.snes.getOptionsPrefix(), 1)
+            self.snes.setFromOptions()
         snes_reason, reason = run_snes(self.snes, self._x)
         self._vector_to_fields(self._x)
         norm = self.snes.getFunctionNorm()
@@ -240,6 +245,10 @@ class NewtonSolver:
             inverted = f"det F = {min_det:.3g} <= 0 at a quadrature point (an element inverted)"
             reason = inverted if converged else f"{reason}; at the last iterate {inverted}"
             converged = False
+        if fresh:
+            lag_jacobian(self.snes.getOptionsPrefix(), self.settings.refactor_every)
+            self.snes.setFromOptions()
+        self._jacobian_stale = not converged and self.settings.refactor_every > 1
         elapsed = time.perf_counter() - start
         assembly = self.timings.assemble_residual + self.timings.assemble_jacobian - assembly_before
         self.timings.solve += elapsed - assembly
@@ -263,9 +272,16 @@ def newton_snes(comm, settings: NewtonSettings, prefix: str) -> PETSc.SNES:
     snes.setTolerances(rtol=settings.rtol, atol=settings.atol, stol=0.0, max_it=settings.max_iterations)
     snes.setMaxLinearSolveFailures(1)
     if settings.refactor_every > 1:  # PETSc's persistent lagged Jacobian (modified Newton, same tolerances)
-        PETSc.Options().setValue(f"{prefix}snes_lag_jacobian", settings.refactor_every)
-        PETSc.Options().setValue(f"{prefix}snes_lag_jacobian_persists", True)
+        lag_jacobian(prefix, settings.refactor_every)
     return snes
+
+
+def lag_jacobian(prefix: str, every: int) -> None:
+    """Set the options of the SNES under ``prefix`` to reuse one Jacobian for ``every`` Newton iterations,
+    across solves (1: a fresh one at every iteration); takes effect at the SNES's next setFromOptions."""
+    options = PETSc.Options()
+    options.setValue(f"{prefix}snes_lag_jacobian", every)
+    options.setValue(f"{prefix}snes_lag_jacobian_persists", every > 1)
 
 
 def run_snes(snes: PETSc.SNES, x: PETSc.Vec) -> tuple[int, str]:
