@@ -22,7 +22,7 @@ from workbench.core import checks, schema
 from workbench.core.ladder import P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, H, Ladder, vary
 from workbench.core.model import Model, formulation, resolve
 from workbench.core.outputs import RunOutput
-from workbench.core.results import relative_errors
+from workbench.core.results import error_text, relative_errors
 from workbench.core.scene import Scene
 from workbench.core.spherical import radial_references
 from workbench.fem.fields import FieldSnapshot, FieldWriter
@@ -107,7 +107,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         results.update(effect_results(problem, model))
     errors = {name: relative_errors(results, ref) for name, ref in refs.items()}
     log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: " + ", ".join(
-        f"{name} {refs[name]['inner_radial_displacement']:.6g} (error {errors[name]['inner_radial_displacement']:.2e})" for name in refs))
+        f"{name} {refs[name]['inner_radial_displacement']:.6g} ({error_text(errors[name], 'inner_radial_displacement')})" for name in refs))
     snapshot = FieldSnapshot(lambda: FieldWriter(problem.disc, problem.material, out.directory))
     if scene.output.fields:
         out.defer("fields", snapshot.write, collective=True)
