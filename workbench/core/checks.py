@@ -14,7 +14,7 @@ import numpy as np
 
 from workbench.core.model import Model, formulation
 from workbench.core.scene import Scene
-from workbench.references import radial
+from workbench.references import radial, sphere_modes
 from workbench.solvers.dynamics import MIN_TRACKED_RHO_INF
 from workbench.solvers.mixed import MIXED_FROM_POISSON
 
@@ -30,7 +30,15 @@ def require_inner_pressure_only(scene: Scene) -> None:
 
 
 def check_below_limit(scene: Scene) -> tuple[float, float]:
-    """(p_max/mu, inner stretch there) from 1D; refuse a pressure-controlled load above it."""
+    """(p_max/mu, inner stretch there) from 1D; refuse a pressure-controlled load above it, or a compressive one
+    past the classical buckling pressure (the spherical references then describe an unstable state)."""
+    p_cr = sphere_modes.zoelly_buckling_pressure(scene.outer_ratio, scene.material.poisson_ratio)
+    if scene.pressure_ratio <= -p_cr:
+        raise ValueError(
+            f"load.inner_pressure: p/mu = {scene.pressure_ratio:.4g} is compressive, {-scene.pressure_ratio / p_cr:.3g} times the "
+            f"classical buckling pressure p_cr/mu = {p_cr:.4g} of this sphere: the spherical state the {scene.study.type} study "
+            f"and its references follow is unstable there. Keep p above {-p_cr * scene.material.shear_modulus:.4g} Pa, or "
+            f"find the buckling load with study.type = \"buckling\" (an outer pressure)")
     p_max, stretch = radial.limit_pressure(scene.outer_ratio, scene.material.poisson_ratio)
     if scene.pressure_ratio >= p_max:
         raise ValueError(
@@ -53,6 +61,11 @@ def past_the_limit(scene: Scene, stretch: float) -> str:
 
 def limit_hint(scene: Scene) -> str:
     """What a failed pressure ramp says about the limit point: how close the target is to the 1D limit pressure."""
+    if scene.pressure_ratio < 0:
+        p_cr = sphere_modes.zoelly_buckling_pressure(scene.outer_ratio, scene.material.poisson_ratio)
+        return (f"the inner pressure is compressive (p/mu = {scene.pressure_ratio:.4g}, {-scene.pressure_ratio / p_cr:.3g} times "
+                f"the classical buckling pressure p_cr/mu = {p_cr:.4g} of this sphere): past p_cr the spherical state is unstable "
+                f"and the shell buckles or inverts; study.type = \"buckling\" follows an outer pressure to its buckling load")
     if scene.effects_active:
         return "near the limit pressure of the shell pressure control has no solution"
     p_max, stretch = radial.limit_pressure(scene.outer_ratio, scene.material.poisson_ratio)

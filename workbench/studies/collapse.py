@@ -54,6 +54,14 @@ def validate(scene: Scene) -> None:
     checks.require_inner_pressure_only(scene)
     checks.check_below_limit(scene)
     checks.check_checkpoints(scene)
+    checks.time_settings(resolve(scene), breathing_root(scene).real)
+
+
+def breathing_root(scene: Scene) -> complex:
+    """The linear breathing root omega (nondimensional; complex with the damping of the scene's effects)."""
+    if scene.effects_active:
+        return bubble_root(bubble_reference(scene)) * scene.time_scale
+    return complex(breathing.breathing_frequency(scene.outer_ratio, scene.material.poisson_ratio))
 
 
 class CollapseRecorder:
@@ -105,7 +113,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     nu, ratio, p_hat = model.material.poisson_ratio, model.geometry.outer_ratio, model.loads.inner_pressure
     tau = model.scales.time_s
     bubble = bubble_reference(scene) if model.effects.active else None
-    root = bubble_root(bubble) * tau if bubble else complex(breathing.breathing_frequency(ratio, nu))
+    root = breathing_root(scene)
     omega_1 = root.real
     dt, end = checks.time_settings(model, omega_1)
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
