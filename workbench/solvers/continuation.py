@@ -34,12 +34,16 @@ def step_load(
 
     After a failed solve the state goes back to the last converged one and the
     increment is halved, at most ``max_cutbacks`` times in a row; after a
-    success the increment grows back toward its initial size. ``on_step`` is
+    success the increment grows back toward its initial size. An increment
+    is never below the initial one halved ``max_cutbacks`` times: failures
+    spread over successes (creeping toward a bifurcation or limit point)
+    stop there instead of shrinking the steps forever. ``on_step`` is
     called only for converged states.
     """
     u = solver.u
     saved = u.vector.copy()
     initial_increment = 1.0 / steps
+    smallest = initial_increment * 0.5**max_cutbacks
     increment = initial_increment
     load = 0.0
     failures = 0
@@ -62,11 +66,13 @@ def step_load(
         saved.copy(u.vector)
         u.x.scatter_forward()
         failures += 1
-        if failures > max_cutbacks:
+        if failures > max_cutbacks or increment / 2 < smallest * (1 - 1e-9):
             set_load(load)
+            how = (f"failed {failures} times, halving each time" if failures > max_cutbacks else
+                   f"failed with the increment at its smallest, {increment:.3g} (the first halved study.max_cutbacks times)")
             raise LoadSteppingError(
                 f"stopped at {describe(load)} (the last converged state): the step to {describe(trial)} "
-                f"failed {failures} times, halving each time ({report.reason}, {report.iterations} Newton "
+                f"{how} ({report.reason}, {report.iterations} Newton "
                 f"iterations). Try more load steps (study.load_steps) or cutbacks (study.max_cutbacks)"
                 + (f"; {hint}" if hint else "")
             )

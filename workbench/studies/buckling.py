@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import time
 
-from workbench.core import checks
 from workbench.core.model import resolve
 from workbench.core.outputs import RunOutput
 from workbench.core.results import relative_error
@@ -91,7 +90,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
             raise Buckled
 
     try:
-        problem.ramp(log, on_step, hint=checks.limit_hint(scene))
+        problem.ramp(log, on_step, hint="near the buckling load the tangent stiffness becomes singular and pressure control "
+                                       "loses the spherical equilibrium: more study.load_steps resolve the approach")
         buckled = False
     except Buckled:
         buckled = True
