@@ -81,6 +81,11 @@ class Log:
         if self._file is not None:
             self._file.write(f"{stamp} {message}\n")
 
+    def detail(self, message: str) -> None:
+        """To run.log only (a failed writer's traceback): the terminal gets the one-line warning."""
+        if self._file is not None:
+            self._file.write(f"{message}\n")
+
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
@@ -171,6 +176,7 @@ class RunOutput:
             self.log(claim)
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
+        self.warnings: list[str] = []  # what a run did otherwise than asked (summary.json's ``warnings``)
 
     def path(self, name: str) -> Path:
         return self.directory / name
@@ -181,6 +187,11 @@ class RunOutput:
 
     def write_json(self, name: str, data: dict) -> None:
         self.write_text(name, to_json(data))
+
+    def warn(self, message: str) -> None:
+        """Log ``message`` as a warning and keep it for summary.json."""
+        self.warnings.append(message)
+        self.log(f"warning: {message}")
 
     def history(self, name: str = "history") -> History:
         history = History(self.directory, self.comm, name)
@@ -197,12 +208,12 @@ class RunOutput:
         self._deferred.append(DeferredOutput(name, write, collective))
 
     def write_deferred(self) -> tuple[list[str], list[str]]:
-        """Write the queued outputs in order: (the files written, a warning for each writer that failed).
+        """Write the queued outputs in order: (the files written, the run's warnings, with one for each writer that
+        failed).
 
         A failing writer is logged (with its traceback) and skipped, never fatal: the answer is already on
         disk. A collective writer's failure on any rank is reported on every rank (rank 0 writes the summary)."""
         files: list[str] = []
-        warnings: list[str] = []
         for output in self._deferred:
             failure = None
             if output.collective or self.comm.rank == 0:
@@ -210,14 +221,13 @@ class RunOutput:
                     files += output.write()
                 except Exception as error:  # noqa: BLE001 - an optional output must never cost the answer
                     failure = f"{type(error).__name__}: {error}"
-                    self.log(traceback.format_exc().rstrip())
+                    self.log.detail(traceback.format_exc().rstrip())
             if output.collective:
                 failure = next((f for f in self.comm.allgather(failure) if f is not None), None)
             if failure is not None:
-                warnings.append(f"{output.name} not written ({failure}); the results in summary.json stand")
-                self.log(f"warning: {warnings[-1]}")
+                self.warn(f"{output.name} not written ({failure}); the results in summary.json stand")
         self._deferred.clear()
-        return files, warnings
+        return files, list(self.warnings)
 
 
 def claim_directory(directory: Path, resume: bool = False, keep: bool = False) -> str:

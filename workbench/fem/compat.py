@@ -202,6 +202,27 @@ def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
     return dolfinx.io.VTKFile(comm, path, mode)
 
 
+def xdmf_stores_fields(function) -> bool:
+    """Whether XDMFFile.write_function can store functions on ``function``'s mesh (collective).
+
+    DOLFINx 0.5.2's XDMF writer evaluates each function at every cell's geometry nodes by pulling the node back
+    to the reference cell with Newton's method, which fails (a RuntimeError on the ranks holding such cells) on
+    strongly curved coarse cells; VTKFile stores the dofs directly. The same evaluation is tried here on every
+    rank, and the answer agreed, so no rank enters a collective write that another rank leaves."""
+    mesh = function.function_space.mesh
+    if mesh_geometry_degree(mesh) == 1:
+        return True
+    dofmap = mesh.geometry.dofmap
+    cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
+    nodes = np.array([dofmap.links(c) for c in cells]).reshape(len(cells), -1)
+    try:
+        function.eval(mesh.geometry.x[nodes.ravel()], np.repeat(cells, nodes.shape[1]))
+        fine = True
+    except RuntimeError:
+        fine = False
+    return mesh.comm.allreduce(fine, op=MPI.LAND)
+
+
 def interpolation_matrix(coarse, fine) -> PETSc.Mat:
     """The matrix interpolating ``coarse``-space coefficients into ``fine`` (same mesh), rows in fine's layout."""
     P = dolfinx.cpp.fem.petsc.interpolation_matrix(coarse._cpp_object, fine._cpp_object)

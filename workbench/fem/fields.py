@@ -5,7 +5,9 @@ interpolated into the Lagrange space of the geometry degree (order-2 cells
 are written as 10-node tetrahedra, which ParaView draws curved). When the
 displacement degree exceeds the geometry degree (P2 on straight cells),
 XDMF would drop the mid-edge values, so the fields also go to a VTK file,
-which keeps true P2 cells.
+which keeps true P2 cells. DOLFINx's XDMF writer cannot store fields on
+strongly curved coarse cells (see ``compat.xdmf_stores_fields``); there every
+field goes to the VTK file instead, with a warning.
 """
 
 from __future__ import annotations
@@ -28,13 +30,19 @@ from workbench.fem.discretisation import Discretisation
 class FieldWriter:
     """Interpolates the output fields and writes them (collectively, all ranks)."""
 
-    def __init__(self, disc: Discretisation, material: NeoHookean, directory: Path, name: str = "fields"):
+    def __init__(self, disc: Discretisation, material: NeoHookean, directory: Path, name: str = "fields",
+                 warn: Callable[[str], None] | None = None):
         mesh = disc.shell.mesh
         self.disc = disc
         self.directory = directory
         self.name = name
         degree = compat.mesh_geometry_degree(mesh)
-        self.vtk_too = disc.degree > degree
+        self.xdmf = compat.xdmf_stores_fields(disc.u)
+        self.vtk_too = disc.degree > degree or not self.xdmf
+        self._vtk = None
+        if not self.xdmf and warn is not None:
+            warn(f"{name}: DOLFINx's XDMF writer cannot evaluate fields on this mesh's strongly curved coarse cells; "
+                 f"the fields are in {name}.pvd (VTK) instead; refine geometry.mesh_size for XDMF")
         F = disc.ctx.F
         X = ufl.SpatialCoordinate(mesh)
         x = X + disc.u
@@ -62,10 +70,12 @@ class FieldWriter:
     def start(self) -> list[str]:
         """Write the mesh and facet groups; returns the file names."""
         comm = self.disc.comm
-        with compat.xdmf_file(comm, str(self.directory / f"{self.name}.xdmf"), "w") as xdmf:
-            xdmf.write_mesh(self.disc.shell.mesh)
-            xdmf.write_meshtags(self.disc.shell.facet_tags)
-        names = [f"{self.name}.xdmf", f"{self.name}.h5"]
+        names = []
+        if self.xdmf:
+            with compat.xdmf_file(comm, str(self.directory / f"{self.name}.xdmf"), "w") as xdmf:
+                xdmf.write_mesh(self.disc.shell.mesh)
+                xdmf.write_meshtags(self.disc.shell.facet_tags)
+            names = [f"{self.name}.xdmf", f"{self.name}.h5"]
         if self.vtk_too:
             self._vtk = compat.vtk_file(comm, str(self.directory / f"{self.name}.pvd"))
             names.append(f"{self.name}.pvd")
@@ -79,6 +89,9 @@ class FieldWriter:
         """
         comm = self.disc.comm
         path = self.directory / f"{self.name}.xdmf"
+        if not self.xdmf:  # a VTK series: the resumed part is a series of its own
+            self.name = f"{self.name}.from_step{step}"
+            return self.start()
         if comm.rank == 0:
             ElementTree.register_namespace("xi", "http://www.w3.org/2001/XInclude")
             tree = ElementTree.parse(path)
@@ -106,15 +119,19 @@ class FieldWriter:
         """Add one snapshot at ``time`` (of ``functions`` if already interpolated); the file is closed again,
         so a killed run leaves it readable."""
         functions = functions or self.functions()
-        with compat.xdmf_file(self.disc.comm, str(self.directory / f"{self.name}.xdmf"), "a") as xdmf:
-            for function in functions:
-                xdmf.write_function(function, time)
-        if self.vtk_too:
-            self._vtk.write_function([self.disc.u], time)
+        if self.xdmf:
+            with compat.xdmf_file(self.disc.comm, str(self.directory / f"{self.name}.xdmf"), "a") as xdmf:
+                for function in functions:
+                    xdmf.write_function(function, time)
+            if self.vtk_too:
+                self._vtk.write_function([self.disc.u], time)
+        else:
+            self._vtk.write_function(functions, time)
 
     def close(self) -> None:
-        if self.vtk_too:
+        if self._vtk is not None:
             self._vtk.close()
+            self._vtk = None
 
     def write(self, time: float = 0.0, functions: list | None = None) -> list[str]:
         """A single snapshot: mesh and fields."""
@@ -139,6 +156,9 @@ class ModeWriter:
     def write(self, pairs, modes: list[dict]) -> list[str]:
         """Each mode normalised to a unit maximum displacement, at 'time' = its index."""
         comm = self.disc.comm
+        if not compat.xdmf_stores_fields(self._out):
+            raise RuntimeError("DOLFINx's XDMF writer cannot evaluate fields on this mesh's strongly curved coarse "
+                               "cells; refine geometry.mesh_size for the mode shapes")
         with compat.xdmf_file(comm, str(self.path), "w") as xdmf:
             xdmf.write_mesh(self.disc.shell.mesh)
             for pair, mode in zip(pairs, modes):

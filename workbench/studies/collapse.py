@@ -129,7 +129,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
             f"(references/bubble.py); no 1D nonlinear reference")
 
     problem = build(model, out.comm, log)
-    checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
+    checkpoints = Checkpointing(out, problem.disc.V, scene)
 
     def inflate() -> None:
         log(f"inflating to p/mu = {p_hat:.6g} (the initial state)")
@@ -141,7 +141,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(model.effects, disc, velocity, acceleration)) \
         if model.effects.active else None
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
-    writer = FieldWriter(disc, problem.material, out.directory) if scene.output.fields else None
+    writer = FieldWriter(disc, problem.material, out.directory, warn=out.warn) if scene.output.fields else None
     recorder = CollapseRecorder(out.history(), problem, dynamics, model, Snapshots(writer, scene.output.snapshot_every))
     history = recorder.history
     files = checkpoints.open_outputs(resume, history, writer)

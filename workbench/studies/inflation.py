@@ -108,7 +108,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     errors = {name: relative_errors(results, ref) for name, ref in refs.items()}
     log(f"inner displacement (r - R)/R_I = {results['inner_radial_displacement']:.6g}: " + ", ".join(
         f"{name} {refs[name]['inner_radial_displacement']:.6g} ({error_text(errors[name], 'inner_radial_displacement')})" for name in refs))
-    snapshot = FieldSnapshot(lambda: FieldWriter(problem.disc, problem.material, out.directory))
+    snapshot = FieldSnapshot(lambda: FieldWriter(problem.disc, problem.material, out.directory, warn=out.warn))
     if scene.output.fields:
         out.defer("fields", snapshot.write, collective=True)
     if scene.output.plots:
