@@ -3,61 +3,173 @@
 A checkpoint is one ``step<N>.rank<r>.npz`` per rank (the rank's owned
 values of u, u_t and u_tt, nondimensional, with the coordinates of its dofs
 to recognise the same partition) and ``latest.json`` (step, time, time step,
-ranks), written by rank 0 only after every rank's file is complete. Each file
-is written to a temporary name and renamed, and the previous checkpoint's
-files are deleted only after ``latest.json`` names the new one, so a kill at
-any moment leaves one complete checkpoint.
+ranks, and what the checkpoint belongs to: the sha256 of the resolved scene
+and a fingerprint of the mesh), written by rank 0 only after every rank's
+file is complete. Each file is written to a temporary name and renamed, and
+the previous checkpoint's files are deleted only after ``latest.json`` names
+the new one, so a kill at any moment leaves one complete checkpoint.
+
+A resume is refused in one line, never with a traceback: before any work
+(``check_resumable``) when the scene's hash is not the one in latest.json or
+a file of the checkpoint is missing or damaged, and when the checkpoint is
+read (``Checkpoints.read``) when the mesh's fingerprint differs or an array
+is damaged. The decision never rests on ``resolved_scene.toml``, which a user
+may edit or delete; that file only names the keys that differ.
 
 A restart may use another number of ranks (or get another partition of the
-same mesh, which DOLFINx does not guarantee to repeat): values are matched to
-the dofs by their coordinates.
+same mesh, which DOLFINx does not guarantee to repeat): the mesh fingerprint
+does not depend on the partition, and values are matched to the dofs by
+their coordinates.
 """
 
 from __future__ import annotations
 
+import hashlib
+import itertools
 import json
 import os
 import signal
 import tomllib
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from mpi4py import MPI
 from scipy.spatial import cKDTree
 
-from workbench.core.failures import Interrupted, StudyFailure
+from workbench.core.failures import SIGNAL_NAMES, Interrupted, StudyFailure
 from workbench.core.outputs import to_json, write_atomic
 from workbench.solvers.dynamics import DynamicsState, Elastodynamics
 
+if TYPE_CHECKING:
+    from workbench.core.scene import Scene
+
 DIRECTORY = "checkpoint"
 LATEST = "latest.json"
+#: latest.json's keys and the JSON types of their values.
+LATEST_KEYS = {"step": int, "time": (int, float), "time_step": (int, float), "ranks": int, "scene_sha256": str, "mesh": dict}
+#: The arrays of a rank's file: displacement, velocity, acceleration (owned dofs) and the dofs' coordinates.
+ARRAYS = ("u", "v", "a", "coordinates")
+#: The signals that make a checkpointing time loop checkpoint its step and stop.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+#: Node coordinates are rounded to this fraction of the largest for the mesh fingerprint (exact in int64).
+COORDINATE_QUANTUM = 2.0**-40
 
 
 class CheckpointError(StudyFailure):
-    """A checkpoint cannot be read back into this run (other partition, missing file)."""
+    """A checkpoint cannot be read back into this run (another mesh, a missing or damaged file)."""
+
+
+def scene_sha256(scene_toml: str) -> str:
+    """The identity of a resolved scene (the text of ``Scene.to_toml()``): sha256 of its values.
+
+    The values, not the text, are hashed: the comment header names the scene file as it was given, and the
+    same scene resumed from another working directory must match."""
+    canonical = json.dumps(tomllib.loads(scene_toml), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def mesh_fingerprint(V) -> dict:
+    """What identifies the mesh of space ``V`` on any partition and number of ranks (collective): the global
+    counts of cells, geometry nodes and dofs, and the sha256 of integer moments of the node coordinates.
+
+    The geometry nodes keep the mesh generator's coordinates, bit for bit, on whichever rank owns them, so
+    each rounds to the same integer (in units of COORDINATE_QUANTUM times the largest coordinate); the
+    moments (sums of the monomials of degree 1 to 3 in x, y, z, modulo 2^64) are sums of integers and do not
+    depend on their order. (Dof coordinates are not used: a dof shared by cells gets them from one of its
+    cells, which may differ in the last bit with the partition.)"""
+    mesh = V.mesh
+    comm = mesh.comm
+    x = mesh.geometry.x[:mesh.geometry.index_map().size_local]
+    scale = comm.allreduce(float(np.abs(x).max(initial=0.0)), op=MPI.MAX) or 1.0
+    q = np.rint(x / (scale * COORDINATE_QUANTUM)).astype(np.int64).view(np.uint64)
+    monomials = [combo for degree in (1, 2, 3) for combo in itertools.combinations_with_replacement(range(3), degree)]
+    local = np.array([np.prod(q[:, list(combo)], axis=1, dtype=np.uint64).sum(dtype=np.uint64) for combo in monomials],
+                     dtype=np.uint64)
+    moments = np.sum(comm.allgather(local), axis=0, dtype=np.uint64)  # wraps modulo 2^64, on every rank alike
+    return {"cells": mesh.topology.index_map(mesh.topology.dim).size_global,
+            "nodes": mesh.geometry.index_map().size_global,
+            "dofs": V.dofmap.index_map.size_global * V.dofmap.index_map_bs,
+            "coordinates_sha256": hashlib.sha256(moments.astype("<u8").tobytes()).hexdigest()}
+
+
+def _damaged(path: Path, problem: str) -> str:
+    return f"{path}: --resume: {problem}; the checkpoint cannot be continued (run without --resume to start again)"
 
 
 def latest(directory: Path) -> dict | None:
-    """The description of the newest complete checkpoint under run directory ``directory``, or None."""
+    """The description of the newest complete checkpoint under run directory ``directory``, or None if there
+    is none; ValueError (one line naming the file and what is wrong) if latest.json is unreadable or incomplete."""
     path = Path(directory) / DIRECTORY / LATEST
-    return json.loads(path.read_text()) if path.is_file() else None
+    if not path.exists():
+        return None
+    try:
+        meta = json.loads(path.read_text())
+    except OSError as error:
+        raise ValueError(_damaged(path, f"cannot be read ({error.strerror or error})")) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(_damaged(path, f"is not valid JSON ({error})")) from None
+    if not isinstance(meta, dict):
+        raise ValueError(_damaged(path, f"holds a JSON {type(meta).__name__}, not an object"))
+    missing = [key for key in LATEST_KEYS if key not in meta]
+    if missing:
+        raise ValueError(_damaged(path, f"has no {', '.join(missing)} (written by an older workbench?)"))
+    wrong = [key for key, kind in LATEST_KEYS.items() if isinstance(meta[key], bool) or not isinstance(meta[key], kind)]
+    if wrong or meta["step"] < 0 or meta["ranks"] < 1:
+        raise ValueError(_damaged(path, f"has invalid {', '.join(wrong or ['step', 'ranks'])}"))
+    return meta
+
+
+def rank_file(directory: Path, step: int, rank: int) -> Path:
+    """Rank ``rank``'s file of the checkpoint of ``step`` under run directory ``directory``."""
+    return Path(directory) / DIRECTORY / f"step{step:07d}.rank{rank}.npz"
+
+
+def _rank_file_problem(path: Path) -> str | None:
+    """What is wrong with one rank's file, from its zip directory alone (cheap: no array is read), or None."""
+    if not path.is_file():
+        return "is missing"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+    except (OSError, zipfile.BadZipFile) as error:
+        return f"is not a valid npz file ({error})"
+    absent = [name for name in ARRAYS if f"{name}.npy" not in names]
+    return f"has no array {', '.join(absent)}" if absent else None
 
 
 def check_resumable(directory: Path, scene_toml: str) -> dict:
-    """Refuse (ValueError, one line) a --resume that cannot continue: no checkpoint, or another scene."""
+    """Refuse (ValueError, one line) a --resume that cannot continue: no checkpoint, a damaged one, or one of
+    another scene (by the hash in latest.json); the checkpoint's latest.json otherwise. Reads no array."""
     directory = Path(directory)
     meta = latest(directory)
     if meta is None:
         raise ValueError(f"{directory}: --resume: no checkpoint in {directory / DIRECTORY} (the run wrote none; "
                          f"checkpoints need output.checkpoint_every > 0)")
-    saved = directory / "resolved_scene.toml"
-    if saved.is_file() and saved.read_text() != scene_toml:
-        old, new = _dotted(tomllib.loads(saved.read_text())), _dotted(tomllib.loads(scene_toml))
-        changed = sorted(key for key in old.keys() | new.keys() if old.get(key) != new.get(key))
-        raise ValueError(f"{directory}: --resume: the scene differs from the checkpointed run's in "
-                         f"{', '.join(changed)}; resume with the same scene and --set values")
+    if meta["scene_sha256"] != scene_sha256(scene_toml):
+        raise ValueError(f"{directory}: --resume: the scene differs from the checkpointed run's{_changed(directory, meta, scene_toml)}; "
+                         f"resume with the same scene and --set values")
+    for rank in range(meta["ranks"]):
+        path = rank_file(directory, meta["step"], rank)
+        problem = _rank_file_problem(path)
+        if problem is not None:
+            raise ValueError(_damaged(path, problem))
     return meta
+
+
+def _changed(directory: Path, meta: dict, scene_toml: str) -> str:
+    """" in KEY, KEY" from resolved_scene.toml while it still holds the checkpointed scene, else why not."""
+    saved = directory / "resolved_scene.toml"
+    try:
+        text = saved.read_text()
+        if scene_sha256(text) != meta["scene_sha256"]:
+            return f" (by its hash in {LATEST}; {saved.name} was changed since, so the keys are not known)"
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return f" (by its hash in {LATEST}; {saved.name} is missing or unreadable, so the keys are not known)"
+    old, new = _dotted(tomllib.loads(text)), _dotted(tomllib.loads(scene_toml))
+    return " in " + ", ".join(sorted(key for key in old.keys() | new.keys() if old.get(key) != new.get(key)))
 
 
 def _dotted(tables: dict) -> dict:
@@ -65,22 +177,22 @@ def _dotted(tables: dict) -> dict:
 
 
 class Checkpoints:
-    """Writes and reads the checkpoints of one run; ``coordinates`` are this rank's owned dof coordinates."""
+    """Writes and reads the checkpoints of one run of the scene of hash ``scene_hash`` on space ``V`` (collective)."""
 
-    def __init__(self, run_directory: Path, comm: MPI.Comm, coordinates: np.ndarray):
-        self.directory = Path(run_directory) / DIRECTORY
+    def __init__(self, run_directory: Path, comm: MPI.Comm, V, scene_hash: str):
+        self.run_directory = Path(run_directory)
+        self.directory = self.run_directory / DIRECTORY
         self.comm = comm
-        self.coordinates = coordinates
+        self.coordinates = V.tabulate_dof_coordinates()[:V.dofmap.index_map.size_local]  # this rank's owned dofs'
+        self.block_size = V.dofmap.index_map_bs
+        self.identity = {"scene_sha256": scene_hash, "mesh": mesh_fingerprint(V)}
         if comm.rank == 0:
             self.directory.mkdir(exist_ok=True)
         comm.barrier()
 
-    def _file(self, step: int, rank: int) -> Path:
-        return self.directory / f"step{step:07d}.rank{rank}.npz"
-
     def write(self, state: DynamicsState) -> None:
         """Write ``state`` (collective); the previous checkpoint stays until this one is complete."""
-        path = self._file(state.step, self.comm.rank)
+        path = rank_file(self.run_directory, state.step, self.comm.rank)
         tmp = path.with_name(f".{path.name}.tmp")
         with open(tmp, "wb") as handle:
             np.savez(handle, u=state.u, v=state.v, a=state.a, coordinates=self.coordinates)
@@ -90,7 +202,8 @@ class Checkpoints:
         self.comm.barrier()
         if self.comm.rank == 0:
             write_atomic(self.directory / LATEST, to_json({
-                "step": state.step, "time": state.time, "time_step": state.time_step, "ranks": self.comm.size}))
+                "step": state.step, "time": state.time, "time_step": state.time_step, "ranks": self.comm.size,
+                **self.identity}))
             for old in self.directory.glob("step*.rank*.npz"):
                 if not old.name.startswith(f"step{state.step:07d}."):
                     old.unlink()
@@ -99,20 +212,31 @@ class Checkpoints:
     def read(self) -> DynamicsState:
         """The newest checkpoint as this rank's state (collective), on any number of ranks and any partition.
 
-        Every rank's file is read and this rank's dofs are matched to the saved ones by their coordinates.
+        Refused (CheckpointError, one line) for another scene or mesh, or a missing or damaged file. Every
+        rank's file is read and this rank's dofs are matched to the saved ones by their coordinates.
         """
-        meta = latest(self.directory.parent)
-        paths = [self._file(meta["step"], rank) for rank in range(meta["ranks"])]
-        missing = [str(path) for path in paths if not path.is_file()]
-        if missing:
-            raise CheckpointError(f"cannot resume from {self.directory}: {', '.join(missing)} missing")
-        saved = [np.load(path) for path in paths]
+        try:
+            meta = latest(self.run_directory)
+        except ValueError as error:
+            raise CheckpointError(str(error)) from None
+        if meta is None:
+            raise CheckpointError(f"{self.directory}: --resume: no checkpoint ({LATEST} is missing)")
+        if meta["scene_sha256"] != self.identity["scene_sha256"]:
+            raise CheckpointError(f"{self.directory}: --resume: the scene differs from the checkpointed run's (by its hash in "
+                                  f"{LATEST}); resume with the same scene and --set values")
+        mesh, saved_mesh = self.identity["mesh"], meta["mesh"]
+        if saved_mesh != mesh:
+            differs = [f"{key} {saved_mesh.get(key)} in the checkpoint, {value} here" for key, value in mesh.items()
+                       if key != "coordinates_sha256" and saved_mesh.get(key) != value] or ["the node coordinates differ"]
+            raise CheckpointError(f"{self.directory}: --resume: the same scene gave another mesh than the checkpointed run's "
+                                  f"({'; '.join(differs)}: another Gmsh or DOLFINx?); the checkpoint cannot be continued on it")
+        saved = [self._load(rank_file(self.run_directory, meta["step"], rank)) for rank in range(meta["ranks"])]
         coordinates = np.concatenate([data["coordinates"] for data in saved])
         distance, index = cKDTree(coordinates).query(self.coordinates)
         scale = float(np.abs(coordinates).max())
         worst = self.comm.allreduce(float(distance.max(initial=0.0)), op=MPI.MAX)
         if worst > 1e-9 * scale:
-            raise CheckpointError(f"cannot resume from {self.directory}: its mesh is not this run's (a dof is "
+            raise CheckpointError(f"{self.directory}: --resume: its mesh is not this run's (a dof is "
                                   f"{worst:.3g} from the nearest saved one); resume with the same scene")
 
         def values(name: str) -> np.ndarray:
@@ -121,23 +245,44 @@ class Checkpoints:
         return DynamicsState(step=meta["step"], time=meta["time"], time_step=meta["time_step"],
                              u=values("u"), v=values("v"), a=values("a"))
 
+    def _load(self, path: Path) -> dict[str, np.ndarray]:
+        """One rank's file of the checkpoint: its arrays, or CheckpointError naming the file and what is wrong."""
+        problem = _rank_file_problem(path)
+        if problem is None:
+            try:
+                with np.load(path) as data:
+                    arrays = {name: data[name] for name in ARRAYS}
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+                problem = f"is not a valid npz file ({error})"
+        if problem is None:
+            rows = arrays["coordinates"].shape[0] if arrays["coordinates"].ndim == 2 else -1
+            if rows < 0 or arrays["coordinates"].shape[1] != self.coordinates.shape[1]:
+                problem = f"has coordinates of shape {arrays['coordinates'].shape}, not (dofs, {self.coordinates.shape[1]})"
+            else:
+                wrong = [f"{name} {arrays[name].shape}" for name in ARRAYS[:3] if arrays[name].shape != (rows * self.block_size,)]
+                if wrong:
+                    problem = f"has arrays of the wrong shape ({', '.join(wrong)}; {rows} dofs of {self.block_size} values each)"
+        if problem is not None:
+            raise CheckpointError(_damaged(path, problem))
+        return arrays
+
 
 class Checkpointing:
-    """Checkpoints of one dynamic run: every ``every`` steps, and on SIGTERM (then the run stops, resumable).
+    """Checkpoints of one dynamic run of ``scene`` on space ``V``: every ``output.checkpoint_every`` steps, and on
+    SIGTERM or SIGINT (Ctrl-C), after which the run stops, resumable.
 
-    Use as a context manager around the time loop (it installs the SIGTERM handler) and call
-    ``after_step`` once a step is recorded. ``every = 0`` does nothing and leaves SIGTERM alone.
+    Use as a context manager around the time loop (it installs the handler of both signals) and call
+    ``after_step`` once a step is recorded. ``checkpoint_every = 0`` does nothing and leaves the signals alone.
     """
 
-    def __init__(self, out, V, every: int):
+    def __init__(self, out, V, scene: Scene):
         self.out = out
-        self.every = every
-        self.enabled = every > 0
-        self._stop = False
-        self._previous_handler = None
+        self.every = scene.output.checkpoint_every
+        self.enabled = self.every > 0
+        self._stop = 0  # the number of the signal that asked to stop, 0 if none
+        self._previous_handlers: dict[signal.Signals, object] = {}
         if self.enabled or out.resume:
-            owned = V.dofmap.index_map.size_local
-            self.files = Checkpoints(out.directory, out.comm, V.tabulate_dof_coordinates()[:owned])
+            self.files = Checkpoints(out.directory, out.comm, V, scene_sha256(scene.to_toml()))
 
     def initial_state(self, build: Callable[[], None], log) -> DynamicsState | None:
         """The checkpoint to continue from (a resumed run), or None once ``build()`` made the initial state."""
@@ -170,27 +315,28 @@ class Checkpointing:
         return steps
 
     def _request_stop(self, signum, frame) -> None:
-        self._stop = True
+        self._stop = signum
 
     def __enter__(self) -> "Checkpointing":
         if self.enabled:
-            self._previous_handler = signal.signal(signal.SIGTERM, self._request_stop)
+            self._previous_handlers = {signum: signal.signal(signum, self._request_stop) for signum in STOP_SIGNALS}
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.enabled:
-            signal.signal(signal.SIGTERM, self._previous_handler)
+        for signum, handler in self._previous_handlers.items():
+            signal.signal(signum, handler)
+        self._previous_handlers = {}
 
     def after_step(self, dynamics: Elastodynamics) -> None:
-        """Write a checkpoint when one is due or SIGTERM arrived (on any rank); after SIGTERM, stop."""
+        """Write a checkpoint when one is due or a stop signal arrived (on any rank); after the signal, stop."""
         if not self.enabled:
             return
-        stop = self.out.comm.allreduce(self._stop, op=MPI.LOR)
+        signum = self.out.comm.allreduce(self._stop, op=MPI.MAX)  # SIGTERM wins over SIGINT if both came
         state = dynamics.state()
-        if stop or state.step % self.every == 0:
+        if signum or state.step % self.every == 0:
             self.out.flush_histories()  # a resumed run cuts the history on disk back to this step
             self.files.write(state)
-        if stop:
-            raise Interrupted(f"interrupted by SIGTERM at t = {state.time:.6g} (step {state.step}); a checkpoint of "
-                              f"that step is in {self.files.directory}: continue with `workbench run SCENE --out "
-                              f"{self.out.directory} --resume` (on any number of ranks)")
+        if signum:
+            raise Interrupted(f"interrupted by {SIGNAL_NAMES[signum]} at t = {state.time:.6g} (step {state.step}); a "
+                              f"checkpoint of that step is in {self.files.directory}: continue with `workbench run SCENE "
+                              f"--out {self.out.directory} --resume` (on any number of ranks)", signum)

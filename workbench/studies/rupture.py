@@ -91,7 +91,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     omega_1 = breathing.breathing_frequency(model.geometry.outer_ratio, model.material.poisson_ratio)
     dt, end = checks.time_settings(model, omega_1)
     problem = build(model, out.comm, log)
-    checkpoints = Checkpointing(out, problem.disc.V, scene.output.checkpoint_every)
+    checkpoints = Checkpointing(out, problem.disc.V, scene)
 
     def load() -> None:
         log("loading the open shell (the initial state)")
