@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import signal
 import time
+import traceback
 from pathlib import Path
 
 from mpi4py import MPI
 
-from workbench.core.failures import Interrupted, StudyFailure
-from workbench.core.outputs import RunOutput, provenance
+from workbench.core.failures import INTERRUPTED_STATUS, SIGNAL_NAMES, Interrupted, StudyFailure
+from workbench.core.outputs import SOURCE_ROOT, RunOutput, provenance
 from workbench.core.presets import run_accuracy
 from workbench.core.reference_check import reference_check, warning
 from workbench.core.scene import Scene
 from workbench.studies.base import Study
+
+#: The workbench's checkout: a Ctrl-C is located in its own code, not in a library's.
+PROJECT = SOURCE_ROOT.parent
 
 
 def scene_numbers(scene: Scene) -> dict:
@@ -32,11 +37,26 @@ def scene_numbers(scene: Scene) -> dict:
 def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = False, argv=None,
               resume: bool = False) -> int:
     """Run ``scene`` into ``directory`` (``resume``: continue it from its checkpoint); 0 on success, 1 if the
-    study failed, 3 if it was interrupted by SIGTERM after a checkpoint (the summary says why).
+    study failed, INTERRUPTED_STATUS of the signal if it was stopped (3 after SIGTERM, 130 after SIGINT); the
+    summary says why.
 
     summary.json is written as soon as the study returns its answer; the optional outputs it deferred
     (fields, plots) follow, and summary.json is rewritten with their files and, for a writer that failed,
-    a line under ``warnings`` (the run still succeeds)."""
+    a line under ``warnings`` (the run still succeeds).
+
+    Ctrl-C ends the run in one line whatever it is doing: a checkpointing time loop checkpoints its step
+    first (workbench.solvers.checkpoint); anywhere else (meshing, a load ramp, a study without checkpoints)
+    the KeyboardInterrupt is caught here and the run ends with its histories on disk and an interrupted
+    summary. That path makes no collective call, since the other ranks may not have been interrupted."""
+    # Importing gmsh sets SIGINT to kill the process outright (until its first finalize): undo that for the run.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return _run(scene, study, directory, comm, quiet, argv, resume)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+
+
+def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, resume: bool) -> int:
     start = time.perf_counter()
     out = RunOutput(directory, comm, quiet=quiet, resume=resume)
     out.write_text("resolved_scene.toml", scene.to_toml())
@@ -44,6 +64,7 @@ def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = F
     out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
     summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size,
                "effects_active": list(scene.effects_active), "nondimensional": scene_numbers(scene)}
+    collective = True  # False once a Ctrl-C came outside a checkpointing loop
     try:
         summary.update(study.run(scene, out))
         status = 0
@@ -52,14 +73,16 @@ def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = F
             summary["reference_check"] = check
             if not check["passed"]:
                 out.log(warning(check))
-    except StudyFailure as error:
+    except (StudyFailure, KeyboardInterrupt) as caught:
+        error = caught if isinstance(caught, StudyFailure) else _ctrl_c(caught, study, out.directory)
+        collective = isinstance(caught, StudyFailure)
         summary.update({"converged": False, "failure": str(error)})
         if isinstance(error, Interrupted):
             summary["interrupted"] = True
         out.log(f"error: {error}")
-        status = 3 if isinstance(error, Interrupted) else 1
+        status = error.exit_status if isinstance(error, Interrupted) else 1
     out.flush_histories()
-    summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    summary["wall_time_s"] = _wall_time(start, comm, collective)
     if status == 0:
         summary["accuracy"] = run_accuracy(scene, summary)
         accuracy = summary["accuracy"]
@@ -69,11 +92,46 @@ def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = F
                 f"cost {accuracy['wall_time_s']:.1f} s, {accuracy['dofs']} dofs")
     out.write_json("summary.json", summary)  # the answer is on disk before any optional output is attempted
     if status == 0:
-        files, warnings = out.write_deferred()
+        try:
+            files, warnings = out.write_deferred()
+        except KeyboardInterrupt:
+            files, warnings = [], [f"the optional outputs (fields, plots) were not all written: interrupted by "
+                                   f"{SIGNAL_NAMES[signal.SIGINT]}; the results in summary.json stand"]
+            out.log(f"warning: {warnings[0]}")
+            status, collective = INTERRUPTED_STATUS[signal.SIGINT], False
         summary["files"] = summary.get("files", []) + files
         summary["warnings"] = warnings
-        summary["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+        summary["wall_time_s"] = _wall_time(start, comm, collective)
         out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")
     out.log.close()
     return status
+
+
+def _wall_time(start: float, comm, collective: bool) -> float:
+    """Seconds since ``start``: the longest over the ranks, or this rank's when a collective call may hang."""
+    elapsed = time.perf_counter() - start
+    return comm.allreduce(elapsed, op=MPI.MAX) if collective else elapsed
+
+
+def _ctrl_c(error: KeyboardInterrupt, study: Study, directory: Path) -> Interrupted:
+    """The Interrupted of a Ctrl-C outside a checkpointing time loop: where it came, and whether a checkpoint
+    (of an earlier step of a resumed run, or of a loop that had ended) is there to continue from."""
+    where = ""
+    for frame in reversed(traceback.extract_tb(error.__traceback__)):
+        path = Path(frame.filename)
+        if path.is_relative_to(PROJECT) and "site-packages" not in path.parts:
+            where = f" during {frame.name} ({path.relative_to(PROJECT)}:{frame.lineno})"
+            break
+    kept = "no checkpoint"
+    if study.checkpoints:
+        from workbench.solvers.checkpoint import latest
+
+        try:
+            meta = latest(directory)
+        except ValueError:
+            meta = None
+        if meta is not None:
+            kept = (f"the checkpoint of step {meta['step']} stays: continue with `workbench run SCENE --out {directory} "
+                    f"--resume`")
+    return Interrupted(f"interrupted by {SIGNAL_NAMES[signal.SIGINT]}{where}; {kept}", signal.SIGINT)
