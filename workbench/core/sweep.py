@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 
 from mpi4py import MPI
 
-from workbench.core.failures import InputError
+from workbench.core.failures import INTERRUPTED_STATUS, InputError
 from workbench.core.outputs import claim_directory, on_rank_0, to_json, write_atomic
 from workbench.core.scene import Scene
 from workbench.core.schema import SceneError
@@ -52,7 +52,6 @@ from workbench.core.schema import SceneError
 if TYPE_CHECKING:
     from workbench.studies.base import Study
 
-INTERRUPTED = 3  # run_scene's status after SIGTERM
 SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
 PLOT_KEYS = {"x", "x_scale", "x_label", "y_label", "y_scale", "log_x", "series", "file", "title"}
 SERIES_KEYS = {"column", "label", "scale_by", "study", "style"}
@@ -239,8 +238,9 @@ def _assignment(sweep: Sweep, comm: MPI.Comm) -> tuple[MPI.Comm, list[Case]]:
 def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
     """Run the missing cases into ``out/<case>/``, then write sweep.csv, sweep.json and the plot (rank 0).
 
-    Returns 0 when every case converged, 1 otherwise (the failures are in sweep.csv with their reasons).
-    ``say`` prints (called on rank 0 only).
+    Returns 0 when every case converged, 1 otherwise (the failures are in sweep.csv with their reasons), or,
+    when a signal stopped a case, run_scene's status for it (3 after SIGTERM, 130 after Ctrl-C): that case's
+    group runs no further case, and a rerun continues. ``say`` prints (called on rank 0 only).
     """
     from workbench.core.runner import run_scene
 
@@ -248,7 +248,7 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
     out = Path(out)
     on_rank_0(comm, lambda: claim_directory(out, keep=True))  # a rerun continues the sweep's own directory
     sub, mine = _assignment(sweep, comm)
-    ran = skipped = 0
+    ran = skipped = stopped = 0
     for case in mine:
         directory = out / case.directory_name
         if case_status(directory) is not None:
@@ -256,9 +256,11 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
             continue
         case_start = time.perf_counter()
         try:
-            if run_scene(case.scene, case.study, directory, sub, quiet=True, resume=_resumable(case, directory),
-                         argv=["workbench", "sweep", str(sweep.source)]) == INTERRUPTED:
-                break  # SIGTERM: the case checkpointed; a rerun of the sweep resumes it
+            ended = run_scene(case.scene, case.study, directory, sub, quiet=True, resume=_resumable(case, directory),
+                              argv=["workbench", "sweep", str(sweep.source)])
+            if ended in INTERRUPTED_STATUS.values():
+                stopped = ended  # the case checkpointed (or ended interrupted); a rerun of the sweep continues it
+                break
         except InputError as error:  # the case's directory is not the workbench's: leave it untouched
             if sub.rank == 0:
                 say(f"  case {case.index} {case.directory_name}: refused: {error}")
@@ -279,11 +281,12 @@ def run_sweep(sweep: Sweep, out: Path, comm: MPI.Comm, say=print) -> int:
     if sub is not comm:
         sub.Free()
     ran, skipped = comm.allreduce(ran if leader else 0), comm.allreduce(skipped if leader else 0)
+    stopped = comm.allreduce(stopped, op=MPI.MAX)
     wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     status = 0
     if comm.rank == 0:
         rows = [case_row(case, case_status(out / case.directory_name)) for case in sweep.cases]
-        status = 0 if all(row["converged"] for row in rows) else 1
+        status = stopped or (0 if all(row["converged"] for row in rows) else 1)
         write_atomic(out / "sweep.csv", rows_to_csv(rows, sweep.keys))
         files = []
         if sweep.plot is not None:
