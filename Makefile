@@ -1,14 +1,14 @@
 # Set-up and entry points. `make setup` is idempotent: it installs the Debian
 # packages the workbench needs when they are missing (as root; otherwise it
 # prints the apt-get command to run), makes .venv from the system interpreter
-# with --system-site-packages, and installs the project with its test extras (pytest from Debian, ruff from PyPI).
+# with --system-site-packages, and installs the project with its test extras (pytest and hypothesis from Debian, ruff from PyPI).
 
 SYSTEM_PYTHON := /usr/bin/python3
 VENV := .venv
 PY := $(VENV)/bin/python
 DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
         python3-slepc4py-real python3-mpi4py python3-h5py python3-matplotlib \
-        python3-scipy python3-pytest python3-tomli-w python3-venv python3-pip \
+        python3-scipy python3-pytest python3-hypothesis python3-tomli-w python3-venv python3-pip \
         libopenblas0-pthread openmpi-bin
 SCENE ?= runs/collapse.toml
 PYTEST_ARGS ?=

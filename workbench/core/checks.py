@@ -39,7 +39,12 @@ def check_below_limit(scene: Scene) -> tuple[float, float]:
             f"classical buckling pressure p_cr/mu = {p_cr:.4g} of this sphere: the spherical state the {scene.study.type} study "
             f"and its references follow is unstable there. Keep p above {-p_cr * scene.material.shear_modulus:.4g} Pa, or "
             f"find the buckling load with study.type = \"buckling\" (an outer pressure)")
-    p_max, stretch = radial.limit_pressure(scene.outer_ratio, scene.material.poisson_ratio)
+    try:
+        p_max, stretch = radial.limit_pressure(scene.outer_ratio, scene.material.poisson_ratio)
+    except RuntimeError as failure:  # scipy's BVP solver, at its tolerance, has no solution for ultrathin shells
+        raise ValueError(f"geometry.outer_radius: the 1D reference the {scene.study.type} study checks its load against "
+                         f"and compares with does not solve this shell ((R_O - R_I)/R_I = {scene.outer_ratio - 1:.3g}; it solves "
+                         f"shells down to about 5e-4): {failure}") from None
     if scene.pressure_ratio >= p_max:
         raise ValueError(
             f"load.inner_pressure: p/mu = {scene.pressure_ratio:.4g} is at or above the limit pressure "
