@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import traceback
 from pathlib import Path
 
-from workbench.core.failures import InputError
+from workbench.core.failures import INTERRUPTED_STATUS, SIGNAL_NAMES, InputError
 from workbench.core.prepare import prepare
 
 
@@ -45,9 +46,9 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: Exit statuses other than 0 (success), 1 (a study failed: its summary says why) and 3 (SIGTERM, checkpointed).
+#: Exit statuses other than 0 (success), 1 (a study failed: its summary says why) and the interrupted runs'
+#: (failures.INTERRUPTED_STATUS).
 USER_ERROR = 2  # bad input: a scene key, a path, a checkpoint that is not the scene's
-INTERRUPTED_BY_SIGINT = 130  # Ctrl-C, the shell's convention 128 + SIGINT
 BUG = 70  # an exception the workbench did not expect (sysexits' EX_SOFTWARE); the traceback is printed
 
 
@@ -69,8 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         say(f"error: {error}", sys.stderr)
         return USER_ERROR
     except KeyboardInterrupt:
-        say("interrupted by SIGINT (Ctrl-C)", sys.stderr)
-        return _end_all_ranks(comm, INTERRUPTED_BY_SIGINT)
+        say(f"interrupted by {SIGNAL_NAMES[signal.SIGINT]}", sys.stderr)
+        return _end_all_ranks(comm, INTERRUPTED_STATUS[signal.SIGINT])
     except OSError as error:  # the file system refused a write or read the run needed
         _say_on_any_rank(comm, f"error: {error.filename or ''}: {error.strerror or error}")
         return _end_all_ranks(comm, USER_ERROR)
