@@ -8,6 +8,7 @@ empty claim that outlives its first wait and compiles again.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -72,3 +73,31 @@ def test_a_compile_killed_while_claiming_its_kernel_does_not_block_the_next(tmp_
         form = compat.compile_form(value * x[0] ** 2 * ufl.dx(domain=mesh))
     assert compat.assemble_scalar(form, MPI.COMM_WORLD) == pytest.approx(value / 3, rel=1e-12)
     assert claim.with_suffix(".c.cached").exists()
+
+
+@pytest.mark.full
+@pytest.mark.slow
+def test_a_run_killed_while_compiling_its_forms_does_not_break_the_next_run(tmp_path):
+    """SIGKILL a `workbench run` once its first kernel's claim appears in a fresh form cache (every form is
+    new to it), then run the same scene again on that cache: it waits out the claim, compiles and succeeds."""
+    from conftest import HEADLINE, MPI_ENV, WORKBENCH
+
+    env = dict(MPI_ENV, XDG_CACHE_HOME=str(tmp_path / "cache"))
+    cache = tmp_path / "cache" / "fenics"
+    args = WORKBENCH + ["run", str(HEADLINE), "--out", str(tmp_path / "out"), "--quiet", "--set", "geometry.mesh_size=1.2e-7",
+                        "--set", "study.load_steps=1", "--set", "load.inner_pressure=2e4", "--set", "output.plots=false"]
+    victim = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    claim, deadline = None, time.monotonic() + 300
+    while claim is None and victim.poll() is None and time.monotonic() < deadline:
+        empty = [c for c in cache.glob("libffcx_forms_*.c") if c.stat().st_size == 0]
+        claim = empty[0] if empty else None
+        time.sleep(0.005)
+    os.killpg(victim.pid, signal.SIGKILL)
+    victim.wait()
+    assert claim is not None and claim.exists(), "the kill did not land while a kernel was being compiled"
+
+    rerun = subprocess.run(args, capture_output=True, text=True, env=env, timeout=900)
+    assert rerun.returncode == 0, rerun.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["converged"] and summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-3
+    assert "left by a killed compile" in rerun.stderr
