@@ -95,9 +95,9 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
         try:
             files, warnings = out.write_deferred()
         except KeyboardInterrupt:
-            files, warnings = [], [f"the optional outputs (fields, plots) were not all written: interrupted by "
-                                   f"{SIGNAL_NAMES[signal.SIGINT]}; the results in summary.json stand"]
-            out.log(f"warning: {warnings[0]}")
+            out.warn(f"the optional outputs (fields, plots) were not all written: interrupted by {SIGNAL_NAMES[signal.SIGINT]}; "
+                     f"the results in summary.json stand")
+            files, warnings = [], list(out.warnings)
             status, collective = INTERRUPTED_STATUS[signal.SIGINT], False
         summary["files"] = summary.get("files", []) + files
         summary["warnings"] = warnings
