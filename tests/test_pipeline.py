@@ -19,6 +19,7 @@ def test_relative_errors_skip_what_was_not_measured():
     assert relative_error(None, 1.0) is None and relative_error(1.0, None) is None
     assert relative_errors({"a": 2.0, "b": None}, {"a": 4.0, "b": 1.0}) == {"a": 0.5, "b": None}
     assert relative_errors({"a": 2.0, "b": 3.0}, {"a": 4.0, "b": 1.0}, ("b",)) == {"b": 2.0}
+    assert relative_errors({"a": 1e-3}, {"a": 0.0}) == {"a_absolute": 1e-3}  # no relative error against zero
 
 
 def test_a_failing_deferred_output_is_a_warning(tmp_path):
@@ -36,7 +37,7 @@ def test_a_failing_deferred_output_is_a_warning(tmp_path):
     assert calls == ["broken", "table"]
     assert files == ["table.csv"]
     assert len(warnings) == 1 and "plots not written" in warnings[0] and "no display" in warnings[0]
-    assert out.write_deferred() == ([], [])  # written once
+    assert out.write_deferred() == ([], warnings) and calls == ["broken", "table"]  # written once; the warning stays
     out.log.close()
     assert "warning: plots not written" in (tmp_path / "out" / "run.log").read_text()
 
