@@ -157,8 +157,8 @@ def _messages(log) -> list[str]:
     return [line.split(" ", 1)[1] for line in log.read_text().splitlines()]
 
 
-def _interrupt(process: subprocess.Popen) -> tuple[str, str]:
-    process.send_signal(signal.SIGINT)
+def _interrupt(process: subprocess.Popen, signum: int = signal.SIGINT) -> tuple[str, str]:
+    process.send_signal(signum)
     return process.communicate(timeout=300)
 
 
@@ -191,9 +191,11 @@ def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answ
 
 
 @pytest.mark.fast
-def test_sigint_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(tmp_path):
-    """Ctrl-C during the load ramp of an inflation (no checkpoints): exit 130, one line in the log saying where,
-    an interrupted summary, the history of the steps done on disk, no traceback."""
+@pytest.mark.parametrize("signum, status, name", [(signal.SIGINT, 130, "SIGINT (Ctrl-C)"), (signal.SIGTERM, 3, "SIGTERM")])
+def test_a_signal_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(tmp_path, signum, status, name):
+    """Ctrl-C or SIGTERM (Ctrl-C to mpirun arrives as SIGTERM) during the load ramp of an inflation (no
+    checkpoints): exit 130 or 3, one line in the log saying where, an interrupted summary, the history of the
+    steps done on disk, no traceback."""
     out = tmp_path / "ramp"
     sets = ["geometry.mesh_size=1.5e-7", "study.load_steps=400", "output.plots=false", "output.fields=false"]
     process = subprocess.Popen(WORKBENCH + _args(out, scene=HEADLINE, sets=sets), cwd=REPO, env=MPI_ENV,
@@ -203,12 +205,12 @@ def test_sigint_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(tm
     while not (log.is_file() and "load factor" in log.read_text()):
         assert process.poll() is None and time.time() < deadline, f"no load step logged (exit status {process.poll()})"
         time.sleep(0.02)
-    stdout, stderr = _interrupt(process)
-    assert process.returncode == 130, stderr
+    stdout, stderr = _interrupt(process, signum)
+    assert process.returncode == status, stderr
     assert "Traceback" not in stdout + stderr and "KeyboardInterrupt" not in stdout + stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["converged"] is False and "results" not in summary
-    assert summary["failure"].startswith("interrupted by SIGINT (Ctrl-C) during ") and "no checkpoint" in summary["failure"]
+    assert summary["failure"].startswith(f"interrupted by {name} during ") and "no checkpoint" in summary["failure"]
     assert [message for message in _messages(log) if "interrupted" in message] == [f"error: {summary['failure']}"]
     assert 1 <= len(_history_steps(out)) < 400
 
@@ -240,7 +242,7 @@ def test_the_runner_turns_ctrl_c_into_an_interrupted_summary_even_after_gmsh_dis
         assert signal.getsignal(signal.SIGINT) == signal.SIG_DFL
     finally:
         signal.signal(signal.SIGINT, previous)
-    assert seen == [signal.default_int_handler]
+    assert len(seen) == 1 and callable(seen[0]) and seen[0] not in (signal.SIG_DFL, signal.SIG_IGN)
     assert status == 130 == Interrupted("", signal.SIGINT).exit_status
     assert Interrupted("", signal.SIGTERM).exit_status == 3
     assert summary["interrupted"] is True and summary["converged"] is False

@@ -44,16 +44,30 @@ def run_scene(scene: Scene, study: Study, directory: Path, comm, quiet: bool = F
     (fields, plots) follow, and summary.json is rewritten with their files and, for a writer that failed,
     a line under ``warnings`` (the run still succeeds).
 
-    Ctrl-C ends the run in one line whatever it is doing: a checkpointing time loop checkpoints its step
-    first (workbench.solvers.checkpoint); anywhere else (meshing, a load ramp, a study without checkpoints)
+    Ctrl-C (or SIGTERM) ends the run in one line whatever it is doing: a checkpointing time loop checkpoints its
+    step first (workbench.solvers.checkpoint); anywhere else (meshing, a load ramp, a study without checkpoints)
     the KeyboardInterrupt is caught here and the run ends with its histories on disk and an interrupted
     summary. That path makes no collective call, since the other ranks may not have been interrupted."""
     # Importing gmsh sets SIGINT to kill the process outright (until its first finalize): undo that for the run.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # SIGTERM (a batch system's stop, or Ctrl-C to mpirun, which forwards it) ends the run the same way.
+    previous = {signum: signal.signal(signum, _stop) for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _run(scene, study, directory, comm, quiet, argv, resume)
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGINT or SIGTERM outside a checkpointing time loop (which handles both itself)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signal.Signals(signum)
+
+
+def _stop(signum, frame) -> None:
+    raise _Stopped(signum)
 
 
 def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, resume: bool) -> int:
@@ -94,11 +108,12 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
     if status == 0:
         try:
             files, warnings = out.write_deferred()
-        except KeyboardInterrupt:
-            out.warn(f"the optional outputs (fields, plots) were not all written: interrupted by {SIGNAL_NAMES[signal.SIGINT]}; "
+        except KeyboardInterrupt as stop:
+            signum = stop.signum if isinstance(stop, _Stopped) else signal.SIGINT
+            out.warn(f"the optional outputs (fields, plots) were not all written: interrupted by {SIGNAL_NAMES[signum]}; "
                      f"the results in summary.json stand")
             files, warnings = [], list(out.warnings)
-            status, collective = INTERRUPTED_STATUS[signal.SIGINT], False
+            status, collective = INTERRUPTED_STATUS[signum], False
         summary["files"] = summary.get("files", []) + files
         summary["warnings"] = warnings
         summary["wall_time_s"] = _wall_time(start, comm, collective)
@@ -134,4 +149,5 @@ def _ctrl_c(error: KeyboardInterrupt, study: Study, directory: Path) -> Interrup
         if meta is not None:
             kept = (f"the checkpoint of step {meta['step']} stays: continue with `workbench run SCENE --out {directory} "
                     f"--resume`")
-    return Interrupted(f"interrupted by {SIGNAL_NAMES[signal.SIGINT]}{where}; {kept}", signal.SIGINT)
+    signum = error.signum if isinstance(error, _Stopped) else signal.SIGINT
+    return Interrupted(f"interrupted by {SIGNAL_NAMES[signum]}{where}; {kept}", signum)
