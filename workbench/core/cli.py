@@ -111,6 +111,8 @@ def _command(args: argparse.Namespace, comm, say) -> int:
         prepared = prepare(args.scene, args.overrides)
     except ValueError as error:  # a study's physical checks raise ValueError: the same one line
         raise InputError(str(error)) from None
+    finally:  # importing gmsh (in prepare) makes Ctrl-C kill the process outright: back to KeyboardInterrupt
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     scene, study = prepared.scene, prepared.study
     if args.command == "check":
         derived = ", ".join(f"{key} = {value:.6g}" for key, value in scene.derived().items())
