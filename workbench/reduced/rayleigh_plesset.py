@@ -33,6 +33,7 @@ from workbench.post.timeseries import damped_oscillation_fit
 from workbench.reduced import lc_plots, lc_shell
 from workbench.reduced.lc_scene import require_environment, shell_model
 from workbench.solvers.dynamics import TS_REASONS
+from workbench.solvers.prefixes import unique_prefix
 from workbench.studies.base import Study
 
 _MAX_STEPS = 1_000_000
@@ -96,7 +97,7 @@ def integrate(p: lc_shell.LCShell, end_time: float, x0: float, tolerance: float,
     matrix = PETSc.Mat().createDense((2, 2), comm=PETSc.COMM_SELF)
     matrix.setUp()
     ts = PETSc.TS().create(comm=PETSc.COMM_SELF)
-    ts.setOptionsPrefix(f"workbench_lc_{id(ts)}_")
+    ts.setOptionsPrefix(unique_prefix("lc"))
     ts.setProblemType(PETSc.TS.ProblemType.NONLINEAR)
     ts.setType("rosw")
     ts.setRHSFunction(function, u.duplicate())

@@ -43,6 +43,7 @@ from workbench.fem import compat
 from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
 from workbench.fem.discretisation import Discretisation
 from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings, lag_jacobian
+from workbench.solvers.prefixes import unique_prefix
 
 TS_REASONS = {getattr(PETSc.TS.ConvergedReason, n): n for n in dir(PETSc.TS.ConvergedReason) if n.isupper()}
 
@@ -167,7 +168,7 @@ class Elastodynamics:
     def _make_ts(self) -> PETSc.TS:
         s = self.settings
         ts = PETSc.TS().create(self.disc.comm)
-        prefix = f"workbench_ts_{id(self)}_"
+        prefix = unique_prefix("ts")
         ts.setOptionsPrefix(prefix)
         options = PETSc.Options()
         options.setValue(f"{prefix}ts_alpha_radius", s.rho_inf)

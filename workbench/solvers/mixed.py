@@ -22,6 +22,7 @@ from forms.incompressible import MixedNeoHookean
 from forms.inertia import Inertia
 from workbench.fem import compat
 from workbench.solvers.newton import NewtonSettings, NewtonSolver, QuadratureMin, SolveReport, Timings, newton_snes
+from workbench.solvers.prefixes import unique_prefix
 
 #: auto: the mixed form from this Poisson ratio up (beta >= 49.5); README "Near-incompressible shells".
 MIXED_FROM_POISSON = 0.495
@@ -88,7 +89,7 @@ class MixedNewtonSolver(NewtonSolver):
         self._b = compat.create_vector_block(self._residuals)
         self._A = compat.create_matrix_block(self._jacobians)
         self._x = self._b.duplicate()
-        self.snes = newton_snes(u.function_space.mesh.comm, settings, f"workbench_mixed_newton_{id(self)}_")
+        self.snes = newton_snes(u.function_space.mesh.comm, settings, unique_prefix("mixed_newton"))
         self.snes.setFunction(self._assemble_residual, self._b)
         self.snes.setJacobian(self._assemble_jacobian, self._A)
         self.snes.setFromOptions()

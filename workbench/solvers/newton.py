@@ -18,6 +18,7 @@ from petsc4py import PETSc
 
 from workbench.fem import compat
 from workbench.fem.coupling import LowRankOperator, configure_low_rank_ksp
+from workbench.solvers.prefixes import unique_prefix
 
 
 def _reason_names(enum) -> dict[int, str]:
@@ -185,7 +186,7 @@ class NewtonSolver:
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
         self._x = self._b.duplicate()
-        self.snes = newton_snes(comm, settings, f"workbench_newton_{id(self)}_")
+        self.snes = newton_snes(comm, settings, unique_prefix("newton"))
         self._jacobian_stale = False  # True after a failed solve when Jacobians are lagged
         self.snes.setFunction(self._assemble_residual, self._b)
         if coupling:

@@ -40,6 +40,7 @@ from workbench.core.failures import StudyFailure
 from workbench.fem import compat
 from workbench.solvers.continuation import Step
 from workbench.solvers.newton import NewtonSettings, QuadratureMin, SolveReport, Timings, newton_snes, run_snes
+from workbench.solvers.prefixes import unique_prefix
 
 #: The refinement stops when the parabola's vertex moves less than this in stretch (p then to ~1e-12 relative).
 STRETCH_TOL = 1e-6
@@ -89,7 +90,7 @@ class VolumeControlSolver:
         self._F = self._X.duplicate()
         self._M = None  # the bordered matrix, preallocated at the first Jacobian (K's sparsity is known then)
         self._assemble_jacobian(None, self._X, None, None)
-        self.snes = newton_snes(comm, settings, f"workbench_volume_{id(self)}_")
+        self.snes = newton_snes(comm, settings, unique_prefix("volume"))
         self.snes.setFunction(self._assemble_residual, self._F)
         self.snes.setJacobian(self._assemble_jacobian, self._M)
         self.snes.setFromOptions()
