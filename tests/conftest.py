@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -36,9 +37,35 @@ def run_in_process(tmp_path: Path, overrides: list[str], scene_file: Path = HEAD
 
 def command(args: list[str], ranks: int = 1, timeout: float = 600) -> subprocess.CompletedProcess:
     """Run `python -m workbench ARGS`, under mpirun when ranks > 1."""
-    env = MPI_ENV
     prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
-    return subprocess.run(prefix + WORKBENCH + args, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+    return run_process(prefix + WORKBENCH + args, timeout=timeout)
+
+
+def run_process(argv: list[str], timeout: float = 600, **options) -> subprocess.CompletedProcess:
+    """subprocess.run in a session of its own (from REPO, MPI_ENV unless given), whose whole process group is
+    killed on a timeout: mpirun's ranks and a ladder's level runs must not outlive a failed test."""
+    options = {"cwd": REPO, "env": MPI_ENV, **options}
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               **options)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+        raise
+    return subprocess.CompletedProcess(argv, process.returncode, stdout, stderr)
+
+
+@pytest.fixture(autouse=True)
+def _fresh_petsc_options():
+    """Remove the options a test's solvers left in PETSc's global database, so none reaches a later test."""
+    yield
+    from petsc4py import PETSc
+
+    options = PETSc.Options()
+    for name in options.getAll():
+        if name.startswith("workbench_"):
+            options.delValue(name)
 
 
 @pytest.fixture
