@@ -19,10 +19,12 @@ the Pareto front marked).
 from __future__ import annotations
 
 import csv
+import ctypes
 import io
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -37,6 +39,12 @@ from workbench.core.sweep import case_status
 LEVEL_SETTINGS = ("output.fields=false", "output.plots=false", 'solver.accuracy=""')
 
 
+def _die_with_parent() -> None:
+    """In the child: Linux sends it SIGKILL when the ladder's process dies (prctl PR_SET_PDEATHSIG), so a ladder
+    killed outright leaves no level running."""
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
+
+
 def run_level(scene_path: Path, overrides: list[str], directory: Path, ranks: int) -> dict:
     """Run one level in a fresh process; its exit code, process wall time (s) and peak resident memory (MiB)."""
     command = [sys.executable, "-m", "workbench", "run", str(scene_path), "--out", str(directory), "--quiet"]
@@ -47,8 +55,13 @@ def run_level(scene_path: Path, overrides: list[str], directory: Path, ranks: in
     load = os.getloadavg()
     start = time.perf_counter()
     with open(directory.parent / f"{directory.name}.stderr", "w") as stderr:
-        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr)
-        _, status, usage = os.wait4(process.pid, 0)
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, preexec_fn=_die_with_parent)
+        try:
+            _, status, usage = os.wait4(process.pid, 0)
+        except BaseException:  # interrupted or failing: the level must not run on without its ladder
+            process.kill()
+            process.wait()
+            raise
     process.returncode = os.waitstatus_to_exitcode(status)
     return {"exit_code": process.returncode, "process_wall_time_s": time.perf_counter() - start,
             "peak_memory_mib": usage.ru_maxrss / 1024.0, "load_average": {"start": load, "end": os.getloadavg()}}
