@@ -32,7 +32,8 @@ WORKBENCH=".venv/bin/workbench"
 if [ -n "$SCENE" ]; then
   resume=""
   [ -f "$OUT/checkpoint/latest.json" ] && resume="--resume"
-  # srun (or mpirun -n "$SLURM_NTASKS") forwards SLURM's SIGTERM to the ranks: checkpoint, exit 3.
+  # SLURM's SIGTERM goes to the tasks srun started: they checkpoint and exit 3. Use srun, not mpirun: Open MPI's
+  # mpirun follows the SIGTERM it forwards with a SIGKILL one second later, which can land before the checkpoint.
   srun "$WORKBENCH" run "$SCENE" --out "$OUT" --set output.checkpoint_every=50 $resume
 else
   srun "$WORKBENCH" sweep "$SWEEP" --out "$OUT"   # finished cases are skipped on a rerun

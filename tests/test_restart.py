@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import xml.etree.ElementTree as ElementTree
@@ -29,7 +30,18 @@ def _args(out, *extra):
 def _start(out, ranks: int = 1) -> subprocess.Popen:
     prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
     return subprocess.Popen(prefix + WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def terminate_ranks(process: subprocess.Popen) -> None:
+    """SIGTERM to the run's ranks themselves, as a batch system sends it to every task of a job. (Signalling mpirun
+    instead makes Open MPI follow its SIGTERM with a SIGKILL one second later, which a loaded machine can let
+    arrive before the ranks have checkpointed.)"""
+    ids = subprocess.run(["ps", "-s", str(process.pid), "-o", "pid=,comm="], capture_output=True, text=True).stdout
+    ranks = [int(pid) for pid, name in (line.split(None, 1) for line in ids.splitlines()) if name.strip() != "mpirun"]
+    assert ranks, ids
+    for pid in ranks:
+        os.kill(pid, signal.SIGTERM)
 
 
 @pytest.fixture(scope="module")
@@ -96,9 +108,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
 @pytest.mark.mpi
 @pytest.mark.parametrize("ranks", [1, 2])
 def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ranks):
-    """SIGTERM (a batch system's warning; mpirun forwards it) makes the run checkpoint its current step and stop.
+    """SIGTERM (a batch system's warning, to every rank) makes the run checkpoint its current step and stop.
 
-    Serially the exit status is 3; the summary says it was interrupted, holds
+    The exit status is 3 (mpirun passes the ranks' on); the summary says it was interrupted, holds
     no results and tells how to resume; --resume on the same ranks then
     finishes with the collapse time of the uninterrupted serial run (1e-6:
     two ranks give the serial answer too).
@@ -106,9 +118,12 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
     out = tmp_path / "term"
     process = _start(out, ranks)
     wait_for_checkpoint(out, 5, process)
-    process.send_signal(signal.SIGTERM)
+    if ranks == 1:
+        process.send_signal(signal.SIGTERM)
+    else:
+        terminate_ranks(process)
     _, stderr = process.communicate(timeout=300)
-    assert process.returncode == 3 if ranks == 1 else process.returncode != 0, stderr
+    assert process.returncode == 3, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["converged"] is False and "results" not in summary
     assert "--resume" in summary["failure"] and "SIGTERM" in summary["failure"]
