@@ -1,4 +1,4 @@
-"""Hard cases of the collapse dynamics (issue 9, parts 5 and 6): long runs and dynamic buckling.
+"""Hard cases of the collapse dynamics: long runs and dynamic buckling.
 
 Stable means: the right answer, or a clear flag or stop; never a quiet wrong number, never NaN. Each run
 directory is scanned for non-finite numbers. Scenes in runs/hard/.

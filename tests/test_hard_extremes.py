@@ -1,4 +1,4 @@
-"""Hard cases of issue 9 (parts 2, 7, 8): ultrathin shells, bad discretisations, open shells at the extremes.
+"""Hard cases: ultrathin shells, bad discretisations, open shells at the extremes.
 
 Stable means: the run converges to the right answer (checked against an exact
 or independent reference), or stops with a reason naming the cause; it never

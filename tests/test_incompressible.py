@@ -113,7 +113,7 @@ def _run(tmp_path, scene: str, nu: float, *sets: str) -> tuple[dict, object]:
 @pytest.mark.hard
 @pytest.mark.parametrize("nu", NUS)
 def test_incompressible_inflation(tmp_path, nu):
-    """Inflation to p = 0.01 mu changing only nu: the 1D radial solution to 0.1 % (the issue asks 1 %) and, from
+    """Inflation to p = 0.01 mu changing only nu: the 1D radial solution to 0.1 % (1 % is the hard case's requirement) and, from
     nu = 0.499, the incompressible closed form to 1 %; finite outputs, fields included."""
     summary, out = _run(tmp_path, "incompressible_inflation.toml", nu, "output.plots=false")
     assert summary["converged"]
@@ -131,7 +131,7 @@ def test_incompressible_inflation(tmp_path, nu):
 @pytest.mark.hard
 @pytest.mark.parametrize("nu", NUS)
 def test_incompressible_breathing_mode(tmp_path, nu):
-    """The breathing mode changing only nu, identified by its shape: the exact root of det M to 0.1 % (the issue
+    """The breathing mode changing only nu, identified by its shape: the exact root of det M to 0.1 % (the hard case
     asks 1 %) and, from nu = 0.499, the incompressible closed form to 1 %; finite outputs, mode shapes included."""
     summary, out = _run(tmp_path, "incompressible_modes.toml", nu, "output.plots=false")
     assert summary["converged"]

@@ -1,4 +1,4 @@
-"""Large-amplitude collapse (issue 9, part 4): released from 95 % of the limit pressure.
+"""Large-amplitude collapse: released from 95 % of the limit pressure.
 
 The reference is the 1D nonlinear radial elastodynamics of the same energy
 (references/radial_dynamics.py: its own finite elements in R, velocity Verlet,
@@ -28,7 +28,7 @@ def test_collapse_from_near_the_limit_point_matches_nonlinear_1d(tmp_path):
     The collapse time is 23 % longer than the linear pi/(2 omega_1) here, so
     only a right nonlinear answer passes. Measured (h = 0.12 R_I, T/100): 7.05e-4
     from the 1D value; the automatic mesh h = 0.08 R_I gives 6.85e-4, and with
-    T/200 3.8e-4. Asserted: 1e-2 as the issue states, and 2e-3 to catch a
+    T/200 3.8e-4. Asserted: 1e-2 as the hard case requires, and 2e-3 to catch a
     regression of the step's accuracy. Energy (rho_inf = 0.9): max |E - E0| / E0
     measured 2.3e-4 (generalised-alpha's O(dt^2) error on the nonlinear shell;
     3.8e-5 at T/200), asserted bounded by 1e-3. The inflated state is the 1D

@@ -1,4 +1,4 @@
-"""The limit point of inflation (issue 9, part 3): volume control past p_max, and pressure control refusing it.
+"""The limit point of inflation: volume control past p_max, and pressure control refusing it.
 
 The reference is the 1D finite-strain equilibrium under displacement control
 (references/radial.py, scipy solve_bvp), independent of DOLFINx.

@@ -100,13 +100,14 @@ def test_a_bad_case_is_refused_before_any_case_runs(tmp_path):
     assert "case 1" in result.stderr and "material.poisson_ratio" in result.stderr and "less than 0.5" in result.stderr
     assert not (tmp_path / "out").exists()
     sweep_file.write_text(f'[sweep]\nbase = "{REPO / "runs" / "modes.toml"}"\n[zip]\n"a.b" = [1]\n"material.density" = [1, 2]\n')
-    result = command(["sweep", str(sweep_file)])
+    result = command(["sweep", str(sweep_file), "--out", str(tmp_path / "out")])
     assert result.returncode == 2 and "equal lengths" in result.stderr
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.fast
 def test_sweep_poisson_cases_are_the_acceptance_values():
-    """runs/sweep_poisson.toml sweeps the modes study over nu = 0.3, 0.4, 0.45, 0.48, 0.49 (the issue's list)."""
+    """runs/sweep_poisson.toml sweeps the modes study over nu = 0.3, 0.4, 0.45, 0.48, 0.49 (the values it ships with)."""
     from workbench.core.sweep import load_sweep
 
     sweep = load_sweep(REPO / "runs" / "sweep_poisson.toml")

@@ -1,6 +1,6 @@
 """Linear radial oscillation of an elastic shell with gas inside and liquid outside (SI units).
 
-The independent reference of the effects issue: the exact linear breathing
+The independent reference of the effects: the exact linear breathing
 motion of a thick, compressible, linear-elastic shell a <= R <= b, with a
 polytropic gas in the cavity, an incompressible Newtonian liquid outside,
 surface tensions on both faces, ambient pressure, Kelvin-Voigt shell
