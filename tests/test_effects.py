@@ -8,6 +8,7 @@ shell-gas-liquid frequency equation (references/bubble.py) for the modes.
 
 from __future__ import annotations
 
+import csv
 import math
 
 import pytest
@@ -58,6 +59,18 @@ def test_gas_ambient_and_tension_equilibrium(tmp_path):
     gas_pressure0 = 101325.0 + 2 * 0.5 / 1e-6 + 2 * 0.5 / 1.02e-6
     expected = gas_pressure0 * results["cavity_volume_ratio"] ** -1.095
     assert results["gas_pressure_pa"] == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.fast
+def test_the_gas_jacobian_is_exact(tmp_path):
+    """The gas is a rank-one term of Newton's Jacobian; exact, each load step of a coarse gas-filled inflation
+    with a fresh Jacobian every iteration converges in 4 Newton iterations (measured 4 at every step, the
+    quadratic convergence to the tolerance from the previous step). A rank-one term 30 % off takes 5, and
+    without it more: asserted at most 4 at every step."""
+    summary = run_in_process(tmp_path, GAS + ["study.load_steps=4", "geometry.mesh_size=1.2e-7", "solver.refactor_every=1"])
+    assert summary["converged"] and summary["error"]["radial_1d"]["inner_radial_displacement"] < 5e-4  # measured 4.4e-5
+    rows = list(csv.DictReader((tmp_path / "out" / "history.csv").read_text().splitlines()))
+    assert len(rows) == 4 and all(int(row["newton_iterations"]) <= 4 for row in rows), [r["newton_iterations"] for r in rows]
 
 
 def test_gas_stiffens_the_breathing_mode(tmp_path):

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import csv
+import math
+
+import numpy as np
 import pytest
 
 from conftest import REPO, run_in_process
+from workbench.post.timeseries import damped_oscillation_fit
+from workbench.references.generalised_alpha import discrete_mode
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 
@@ -24,3 +30,25 @@ def test_coarse_collapse_time_matches_nonlinear_1d(tmp_path):
     assert error["radial_1d"]["outer_collapse_time"] < 5e-3
     assert 0.045 < error["linear"]["collapse_time"] < 0.065
     assert summary["results"]["steps"] == 30
+
+
+@pytest.mark.fast
+def test_a_small_collapse_has_generalised_alphas_own_frequency_and_decay(tmp_path):
+    """The time integrator itself: a linear-amplitude release (p/mu = 1e-4) at rho_inf = 0.6 and 12 steps a
+    period (omega h = 0.52), where generalised-alpha's numerical dispersion and damping are large, must follow
+    the scheme's exact amplification matrix for the breathing mode (references/generalised_alpha.py, numpy,
+    independent of PETSc). Fitted after TS's start-up transient (0.75 period): measured 4e-5 from its discrete
+    frequency and 0.2 % from its decay rate, asserted 5e-4 and 3 %. The wrong spectral radius (0.54) moves
+    the frequency by 2.3e-3 and the decay by 30 %."""
+    summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "load.inner_pressure=2e3", "study.rho_inf=0.6",
+                                        "study.steps_per_period=12", "study.end_periods=4"], COLLAPSE)
+    assert summary["converged"] is True
+    rows = list(csv.DictReader((tmp_path / "out" / "history.csv").read_text().splitlines()))
+    t = np.array([float(row["time"]) for row in rows])
+    x = np.array([float(row["inner_radial_displacement"]) for row in rows])
+    omega = summary["reference"]["linear"]["breathing_frequency"]
+    frequency, decay = discrete_mode(0.6, omega, summary["results"]["time_step"])
+    late = t > 0.75 * 2 * math.pi / omega
+    fit = damped_oscillation_fit(t[late], x[late])
+    assert fit["angular_frequency"] == pytest.approx(frequency, rel=5e-4)
+    assert fit["decay_rate"] == pytest.approx(decay, rel=3e-2)
