@@ -55,7 +55,11 @@ def run_level(scene_path: Path, overrides: list[str], directory: Path, ranks: in
     load = os.getloadavg()
     start = time.perf_counter()
     with open(directory.parent / f"{directory.name}.stderr", "w") as stderr:
-        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, preexec_fn=_die_with_parent)
+        # os.environ, not the inherited environment: this process's MPI (a singleton) has added PMIX_* and OMPI_*
+        # variables to its C environment, with which a child mpirun exits 1 at once, silently (every --ranks N > 1
+        # level failed); os.environ is the environment from before MPI started.
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, preexec_fn=_die_with_parent,
+                                   env=dict(os.environ))
         try:
             _, status, usage = os.wait4(process.pid, 0)
         except BaseException:  # interrupted or failing: the level must not run on without its ladder
