@@ -114,6 +114,33 @@ def test_judge_without_a_reference_extrapolates_and_says_so():
     assert math.isclose(records[0]["error"], 0.16 / 2)
 
 
+@pytest.mark.fast
+def test_judge_without_three_converged_levels_records_no_reference():
+    """A ladder whose levels failed (or converge non-monotonically) has no Richardson reference: the judge must
+    say so and leave the errors empty (the command then exits 1 with the failures recorded), not raise, which
+    the command line reported as a bug in the workbench; the README text still renders."""
+    family = Family("synthetic", "h", ({}, {}, {}))
+    ladder = Ladder("q", "q", ("exact", "q"), "none", (family,))
+
+    def level(h, converged, q=None):
+        return {"converged": converged, "mesh_size": h, "time_step": None, "wall_time_s": 1.0, "family": family.name,
+                "label": f"h={h}", "failure": "" if converged else "DIVERGED", "summary": {"results": {"q": q}, "reference": {}}}
+
+    for records, why in (([level(0.4, False), level(0.2, False), level(0.1, False)], "0 of the 3 levels"),
+                         ([level(0.4, True, 2.5), level(0.2, False), level(0.1, True, 2.1)], "2 of the 3 levels"),
+                         ([level(0.4, True, 1.0), level(0.2, True, 1.1), level(0.1, True, 1.05)], "monotonically")):
+        reference = accuracy.judge(ladder, [(family, records)])
+        assert reference["kind"] == "none" and reference["value"] is None and why in reference["text"]
+        assert all(r["error"] is None and r["order"] is None and not r["pareto"] for r in records)
+    study = {"study": "inflation", "quantity": "q", "quantity_label": "q", "source": "scene.toml", "reference": reference,
+             "levels": records, "wall_time_s": 3.0, "cpus": 2, "load_average": {"low": 1.0, "high": 2.0}, "settings_text": "",
+             "presets": {}}
+    for r in records:
+        r.update(dofs=10, elements_through_thickness=1.0, mesh_s=0.1, compile_s=0.1, assembly_s=0.1, solve_s=0.1,
+                 peak_memory_mib=100.0)
+    assert "(none, —)" in accuracy.readme_region([study], {"inflation": "inflation.png"})
+
+
 # ---------------------------------------------------------------- the presets' table
 
 @pytest.mark.fast

@@ -139,14 +139,21 @@ def judge(ladder: Ladder, families: list[tuple[Family, list[dict]]]) -> dict:
     else:
         family, group = families[-1]
         done = [r for r in group if r["converged"]]
-        value, order = richardson([_size(r, family.size) for r in done], [r["value"] for r in done])
-        reference = {"kind": "richardson", "name": "richardson",
-                     "text": f"Richardson extrapolation of the three finest levels of {family.name!r} (order {order:.2f})",
-                     "value": value}
+        try:  # failed levels are the ladder's result (exit 1, recorded), not a crash of the ladder
+            if len(done) < 3:
+                raise ValueError(f"{len(done)} of the {len(group)} levels of {family.name!r} converged, "
+                                 f"Richardson extrapolation needs three")
+            value, order = richardson([_size(r, family.size) for r in done], [r["value"] for r in done])
+            reference = {"kind": "richardson", "name": "richardson",
+                         "text": f"Richardson extrapolation of the three finest levels of {family.name!r} (order {order:.2f})",
+                         "value": value}
+        except ValueError as error:
+            value, reference = None, {"kind": "none", "name": "no", "text": f"no reference ({error})", "value": None}
         for r in records:
             r["reference_value"] = value if r["converged"] else None
     for r in records:
-        r["error"] = abs(r["value"] - r["reference_value"]) / abs(r["reference_value"]) if r["converged"] else None
+        r["error"] = abs(r["value"] - r["reference_value"]) / abs(r["reference_value"]) \
+            if r["converged"] and r["reference_value"] is not None else None
     for family, group in families:
         previous = None
         for r in group:
@@ -298,7 +305,7 @@ def readme_region(studies: list[dict], images: dict[str, str]) -> str:
         load = study["load_average"]
         lines += [f"### {study['study']}: {study['quantity_label']} (`{study['source']}`)", "",
                   f"Error against {study['reference']['text']} ({study['reference']['kind']}, "
-                  f"{study['reference']['value']:.8g}). Measured {len(study['levels'])} levels in "
+                  f"{_cell(study['reference']['value'], '.8g')}). Measured {len(study['levels'])} levels in "
                   f"{study['wall_time_s']:.0f} s of processes on {study['cpus']} cores shared with other work "
                   f"(1-minute load average {load['low']:.1f}-{load['high']:.1f})"
                   + (f"; {study['settings_text']}" if study["settings_text"] else "") + ".", "",
