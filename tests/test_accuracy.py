@@ -191,6 +191,45 @@ def test_summary_states_preset_estimate_and_cost(tmp_path):
     assert block["wall_time_s"] > 0 and block["dofs"] == summary["dofs"]
 
 
+# ---------------------------------------------------------------- --ranks and --readme
+
+README_BEFORE = "# Accuracy\n\nText a person wrote, kept as it is.\n\n"
+README_AFTER = "\n\n## After the tables\n\nMore text, also kept.\n"
+
+
+@pytest.mark.mpi
+def test_study_accuracy_on_two_ranks_rewrites_only_the_readme_region(tmp_path):
+    """`make accuracy-docs` relies on --readme, and --ranks had never run (each level's mpirun failed at once
+    inside the ladder's MPI process). A three-level ladder (P2 on straight cells, one load step to p/mu = 0.001)
+    on 2 ranks a level: every level ran on 2 ranks (its provenance) and converged, each error is recomputed from
+    its summary against the 1D solution, and the README between the markers is exactly the region made from
+    accuracy.json, the text around it byte for byte what it was, the plot and ladder copied beside it."""
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    readme = docs / "README.md"
+    readme.write_text(README_BEFORE + accuracy.BEGIN + "\nan old table\n" + accuracy.END + README_AFTER)
+    out = tmp_path / "ladder"
+    result = command(["study", "accuracy", str(RUNS / "inflation.toml"), "--family", "P2, straight cells", "--ranks", "2",
+                      "--set", "study.load_steps=1", "--set", "load.inner_pressure=2e4", "--out", str(out),
+                      "--readme", str(readme)], timeout=900)
+    assert result.returncode == 0, result.stdout + result.stderr
+    study = json.loads((out / "accuracy.json").read_text())
+    assert study["ranks"] == 2 and study["reference"]["kind"] == "independent"
+    assert [level["label"] for level in study["levels"]] == ["P2 order=1 h=0.3", "P2 order=1 h=0.15", "P2 order=1 h=0.1"]
+    for level in study["levels"]:
+        directory = out / "levels" / level["directory"]
+        assert level["converged"] and json.loads((directory / "provenance.json").read_text())["ranks"] == 2
+        summary = json.loads((directory / "summary.json").read_text())
+        value = summary["results"]["inner_radial_displacement"]
+        exact = summary["reference"]["radial_1d"]["inner_radial_displacement"]
+        assert level["value"] == value and level["error"] == pytest.approx(abs(value - exact) / exact, rel=1e-12)
+    region = accuracy.readme_region([study], {"inflation": "inflation.png"})
+    assert "| P2, straight cells |" in region and "an old table" not in region
+    assert readme.read_text() == README_BEFORE + accuracy.BEGIN + "\n" + region + accuracy.END + README_AFTER
+    assert (docs / "inflation.png").read_bytes() == (out / "accuracy.png").read_bytes()
+    assert json.loads((docs / "inflation.json").read_text()) == study
+
+
 # ---------------------------------------------------------------- acceptance ladders (make test-hard)
 
 LADDER_CASES = {
