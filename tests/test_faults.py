@@ -264,3 +264,35 @@ def test_scales_are_checked_before_any_work():
         prepare(HEADLINE, ["geometry.outer_radius=1.0001e-6"])
     thin = prepare(HEADLINE, ["geometry.outer_radius=1.001e-6", "load.inner_pressure=2e4"])
     assert math.isclose(thin.scene.outer_ratio, 1.001)
+
+
+#: Borderline but legal changes of the coarse headline inflation: each must end, on two ranks, in a summary.
+BORDERLINE = ["load.inner_pressure=0", "load.inner_pressure=-1e3", "material.shear_modulus=1e15", "material.poisson_ratio=0.0",
+              "material.poisson_ratio=0.499", "geometry.outer_radius=1.5e-6", "geometry.geometric_order=1",
+              "load.inner_pressure=2.4e5"]
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("setting", BORDERLINE)
+def test_borderline_scenes_end_in_a_summary_on_two_ranks(tmp_path, setting):
+    """Zero, compressive or near-limit loads, extreme moduli, nu at 0 and near 1/2, a thick shell, straight cells:
+    under mpirun -n 2 each either converges (exit 0) or fails as a study (exit 1) with the reason in a valid
+    summary; never a traceback, never a hang (the timeout)."""
+    out = tmp_path / "out"
+    args = ["run", str(HEADLINE), "--out", str(out), *COARSE, "--set", "output.plots=false", "--set", setting]
+    result = command(args, ranks=2, timeout=600)
+    assert result.returncode in (0, 1), result.stderr
+    assert "Traceback" not in result.stdout + result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ranks"] == 2 and (summary["converged"] is True) == (result.returncode == 0)
+    if result.returncode:
+        assert summary["failure"] and "Try" in summary["failure"], summary["failure"]
+
+
+@pytest.mark.mpi
+def test_refusals_end_both_ranks_with_one_line(tmp_path):
+    """A refused scene under mpirun -n 2: exit 2 and the line once (from rank 0), quickly."""
+    start = time.perf_counter()
+    result = command(["check", str(REPO / "runs" / "collapse.toml"), "--set", "study.time_step=1e-6"], ranks=2, timeout=120)
+    assert result.returncode == 2 and result.stderr.count("study.time_step: the step") == 1, result.stderr
+    assert time.perf_counter() - start < 30

@@ -170,6 +170,9 @@ class NewtonSolver:
     preconditioned with the direct solve of the sparse part.
     """
 
+    #: True after a failed solve when Jacobians are lagged: the next solve builds its own
+    _jacobian_stale = False
+
     def __init__(self, residual_form: ufl.Form, u, bcs: list, settings: NewtonSettings, timings: Timings,
                  coupling=None):
         self.u = u
@@ -187,7 +190,6 @@ class NewtonSolver:
         self._A = compat.create_matrix(self._jacobian)
         self._x = self._b.duplicate()
         self.snes = newton_snes(comm, settings, unique_prefix("newton"))
-        self._jacobian_stale = False  # True after a failed solve when Jacobians are lagged
         self.snes.setFunction(self._assemble_residual, self._b)
         if coupling:
             self._operator = LowRankOperator(self._A)
