@@ -191,6 +191,7 @@ ranks_per_case = 1
 """
 
 
+@pytest.mark.fast
 @pytest.mark.mpi
 def test_ranks_per_case_one_runs_one_case_per_rank_with_the_serial_answers(tmp_path):
     """`parallel = "split"` with ranks_per_case = 1 under mpirun -n 2: each case runs on a communicator of its own
