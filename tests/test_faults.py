@@ -267,9 +267,10 @@ def test_scales_are_checked_before_any_work():
 
 
 #: Borderline but legal changes of the coarse headline inflation: each must end, on two ranks, in a summary.
+#: Two run in the fast tier: the mixed displacement-pressure form (nu = 0.499) and a near-limit load.
 BORDERLINE = ["load.inner_pressure=0", "load.inner_pressure=-1e3", "material.shear_modulus=1e15", "material.poisson_ratio=0.0",
-              "material.poisson_ratio=0.499", "geometry.outer_radius=1.5e-6", "geometry.geometric_order=1",
-              "load.inner_pressure=2.4e5"]
+              pytest.param("material.poisson_ratio=0.499", marks=pytest.mark.fast), "geometry.outer_radius=1.5e-6",
+              "geometry.geometric_order=1", pytest.param("load.inner_pressure=2.4e5", marks=pytest.mark.fast)]
 
 
 @pytest.mark.mpi
