@@ -19,10 +19,11 @@ physical Jacobian), whose backward difference is exactly a_saved: the
 resumed steps then repeat the uninterrupted ones to round-off.
 
 Factorisation reuse: with a fixed step the effective Jacobian K(u) + a_shift M
-is dominated by a_shift M and changes little, so the LU factorisation is
-lagged (``refactor_every`` Jacobian evaluations; PETSc's persistent lagged
-preconditioner) and GMRES corrects for the difference. Newton still uses the
-exact Jacobian, assembled every iteration; only the factorisation is old.
+is dominated by a_shift M and changes little, so the Jacobian and its LU
+factorisation are lagged (rebuilt every ``refactor_every`` Newton iterations,
+across steps; PETSc's persistent lagged Jacobian): modified Newton, which
+reaches the same tolerance in a few more iterations, each without an
+assembly or a factorisation.
 """
 
 from __future__ import annotations
