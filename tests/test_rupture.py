@@ -76,7 +76,8 @@ def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
 
 def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
     """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
-    gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step once."""
+    gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step 0..30 once (1.5 periods
+    of 20 steps): a history cut short at the kill, or a step written twice, fails."""
     import csv
     import signal
     import subprocess
@@ -98,8 +99,16 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
     resumed = command(["run", str(RUPTURE), "--out", str(killed), "--quiet", "--resume", *args])
     assert resumed.returncode == 0, resumed.stderr
     expected, got = (json.loads((d / "summary.json").read_text())["results"] for d in (full, killed))
-    for key in ("final_rim_polar_angle", "min_rim_polar_angle", "max_rim_polar_angle"):
-        assert got[key] == pytest.approx(expected[key], rel=1e-6)
-    with open(killed / "history.csv", newline="") as handle:
-        steps = [int(row["step"]) for row in csv.DictReader(handle)]
-    assert steps == list(range(len(steps)))
+    for key in ("final_rim_polar_angle", "min_rim_polar_angle", "max_rim_polar_angle", "initial_strain_energy",
+                "energy_drift", "end_time"):
+        assert got[key] == pytest.approx(expected[key], rel=1e-6), key
+    assert got["steps"] == expected["steps"] == 30
+
+    def history(directory):
+        with open(directory / "history.csv", newline="") as handle:
+            return list(csv.DictReader(handle))
+
+    rows, full_rows = history(killed), history(full)
+    assert [int(row["step"]) for row in rows] == list(range(31))
+    for row, full_row in zip(rows, full_rows):  # the energy of every step, the restored ones and the recomputed ones
+        assert float(row["total_energy"]) == pytest.approx(float(full_row["total_energy"]), rel=1e-6), row["step"]
