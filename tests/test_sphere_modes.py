@@ -34,6 +34,26 @@ pytestmark = pytest.mark.fast  # the whole module is in the fast tier (make test
 THESIS = dict(outer_ratio=1.02, nu=0.48)
 
 
+def radial_root(low: float, high: float, outer_ratio: float, nu: float) -> float:
+    """The root in (low, high) of the textbook radial frequency equation, written here from the displacement alone:
+    u = A j_1(h r) + B y_1(h r), h = omega / c_L, sigma_rr = (lambda + 2) u' + 2 lambda u / r = 0 at r = 1 and Y_O."""
+    from scipy.optimize import brentq
+    from scipy.special import spherical_jn, spherical_yn
+
+    lam = 2.0 * beta_from_poisson(nu)
+    c_l = math.sqrt(lam + 2.0)
+
+    def traction(z, h, r):
+        return (lam + 2.0) * h * z(1, h * r, derivative=True) + 2.0 * lam * z(1, h * r) / r
+
+    def determinant(omega):
+        h = omega / c_l
+        return (traction(spherical_jn, h, 1.0) * traction(spherical_yn, h, outer_ratio)
+                - traction(spherical_yn, h, 1.0) * traction(spherical_jn, h, outer_ratio))
+
+    return brentq(determinant, low, high, xtol=1e-14, rtol=1e-15)
+
+
 @pytest.mark.parametrize("outer_ratio, nu", [(1.02, 0.48), (1.1, 0.3), (1.5, 0.45), (1.001, 0.3)])
 def test_n0_is_the_breathing_problem(outer_ratio: float, nu: float) -> None:
     """Spheroidal n = 0 equals breathing.breathing_frequency (and the next radial modes) to 1e-10.
@@ -226,7 +246,8 @@ def test_thesis_shell_values() -> None:
           f"Zoelly p_cr/mu {zoelly_buckling_pressure(**THESIS):.6e}")
     for n in range(1, 7):
         print(f"n={n}: spheroidal {spheroidal_frequencies(n, **THESIS, count=2)}, torsional {torsional_frequencies(n, **THESIS)}")
-    assert abs(breathing - 3.34105) < 1e-5
+    assert breathing == pytest.approx(radial_root(3.0, 3.7, **THESIS), rel=1e-10)  # the textbook equation, by scipy
+    assert abs(breathing - 3.34105) < 1e-5  # regression value, measured on the thesis shell; checked by the line above
     thin = thin_shell_spheroidal(2, **THESIS)
     assert abs(lower / thin[0] - 1.0) < 1e-3 and abs(upper / thin[1] - 1.0) < 1e-3
     assert abs(tors / thin_shell_torsional(2, THESIS["outer_ratio"]) - 1.0) < 1e-3
