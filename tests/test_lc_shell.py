@@ -35,6 +35,16 @@ def scipy_radau(p: lc_shell.LCShell, end: float, x0: float, t_eval: np.ndarray |
                      jac=lambda t, y: lc_shell.rhs_jacobian(p, t, y), t_eval=t_eval, dense_output=t_eval is None)
 
 
+def linearised(p: lc_shell.LCShell) -> tuple[float, float]:
+    """(omega_0^2, 2 gamma_d) by central differences of the ODE's own acceleration about R_o1: a reference that does
+    not use the closed forms (4.51)-(4.55)."""
+    r0 = p.inner_radius
+    h_r, h_v = 1e-6 * r0, 1e-6 * r0 * 3e7
+    stiffness = -(lc_shell.acceleration(p, 0.0, r0 + h_r, 0.0) - lc_shell.acceleration(p, 0.0, r0 - h_r, 0.0)) / (2 * h_r)
+    damping = -(lc_shell.acceleration(p, 0.0, r0, h_v) - lc_shell.acceleration(p, 0.0, r0, -h_v)) / (2 * h_v)
+    return stiffness, damping
+
+
 @pytest.mark.fast
 @pytest.mark.parametrize("equation", lc_shell.EQUATIONS)
 def test_linearisation_of_the_ode_gives_the_closed_forms(equation):
@@ -64,7 +74,8 @@ def test_corrected_equation_differs_from_the_thesis_and_conserves_energy():
     ambient) of inviscid unforced motion, which also checks the inertia terms of (4.36)."""
     thesis, corrected = (fig42(equation=e, isotropic_viscosity=ALPHA_4_MBBA) for e in lc_shell.EQUATIONS)
     ratio = lc_shell.damping_coefficient(corrected) / lc_shell.damping_coefficient(thesis)
-    assert ratio == pytest.approx(1.4518, abs=1e-3)
+    assert ratio == pytest.approx(linearised(corrected)[1] / linearised(thesis)[1], rel=1e-8)  # the ODEs' own damping
+    assert ratio == pytest.approx(1.4518, abs=1e-3)  # regression value, measured on the Fig 4.2 set; checked by the line above
     drift = {}
     for p in (thesis, corrected):
         p = dataclasses.replace(p, amplitude=0.0, leslie_viscosity=0.0, isotropic_viscosity=0.0, liquid_viscosity=0.0,
@@ -113,8 +124,15 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     r, ref, err = summary["results"], summary["reference"], summary["error"]
     p = fig42()
     assert summary["converged"] is True
-    assert r["natural_frequency_hz"] == pytest.approx(5.03728e6, rel=1e-5)  # thesis quotes 5.03 MHz
+    # The independent check: f_0 and t_relax = 2 / (2 gamma_d) from a central-difference linearisation of the ODE's
+    # own acceleration about R_o1 (measured 3e-11 and 1e-14 from the reported closed forms; asserted 1e-8).
+    stiffness, damping = linearised(p)
+    assert r["natural_frequency_hz"] == pytest.approx(math.sqrt(stiffness) / (2 * math.pi), rel=1e-8)
+    assert r["relaxation_time_s"] == pytest.approx(2 / damping, rel=1e-8)
     assert r["natural_frequency_hz"] == pytest.approx(lc_shell.natural_frequency(p), rel=1e-12)
+    # Regression values, measured on runs/lc_shell.toml (the thesis quotes 5.03 MHz); the independent check is the
+    # linearisation above.
+    assert r["natural_frequency_hz"] == pytest.approx(5.03728e6, rel=1e-5)
     assert r["relaxation_time_s"] == pytest.approx(4.54067e-7, rel=1e-5)
     assert r["damping_coefficient"] * r["relaxation_time_s"] == pytest.approx(1.0)
     assert abs(r["nonlinear_small_amplitude_frequency_hz"] / r["natural_frequency_hz"] - 1) < 0.005
@@ -137,6 +155,9 @@ def test_corrected_study_decays_at_its_own_rate(tmp_path):
     summary = run_in_process(tmp_path, ["study.equation=corrected", f"material.isotropic_viscosity={ALPHA_4_MBBA}",
                                         "study.forcing_periods=1"], SCENE)
     r = summary["results"]
+    corrected = fig42(equation="corrected", isotropic_viscosity=ALPHA_4_MBBA)
+    assert r["damping_coefficient"] == pytest.approx(linearised(corrected)[1] / 2, rel=1e-8)  # the ODE's own damping
+    # Regression value, measured on runs/lc_shell.toml with the corrected equation; the independent check is the line above.
     assert r["damping_coefficient"] == pytest.approx(3.19726e6, rel=1e-5)
     assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 0.01
 
