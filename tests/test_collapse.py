@@ -31,16 +31,26 @@ def test_small_load_collapse_time_is_the_linear_one(tmp_path, nu, outer_ratio):
 def test_headline_collapse_matches_nonlinear_1d(tmp_path):
     """At the thesis's load (p/mu = 0.01) the 3D collapse time is the 1D nonlinear one within 0.5 %.
 
-    Measured 7e-4 at the default step (T/100); the linear theory is 5.4 % short
-    here, which the test pins too, since it is the point of the nonlinear model.
+    Measured 7.2e-4 at the default step (T/100). The linear theory is 5.35 % short here, which the test pins
+    too, since it is the point of the nonlinear model: the linear reference must be pi/(2 omega_1) with
+    omega_1 the exact breathing root, and its deficit must be the 1D model's own (5.43 %) to within the
+    3D-1D difference (measured 7.6e-4, asserted 1.5e-3). The time in seconds uses gamma = sqrt(rho R_I^2/mu).
     """
+    import math
+
+    from workbench.references.sphere_modes import spheroidal_frequencies
+
     summary = run_in_process(tmp_path, SHORT, COLLAPSE)
-    results, error = summary["results"], summary["error"]
+    results, error, reference = summary["results"], summary["error"], summary["reference"]
     assert error["radial_1d"]["collapse_time"] < 5e-3
     assert error["radial_1d"]["outer_collapse_time"] < 5e-3
-    assert 0.045 < error["linear"]["collapse_time"] < 0.065
-    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * summary["nondimensional"]["time_scale_s"])
-    assert 3.6e-9 < results["collapse_time_s"] < 3.75e-9
+    linear = math.pi / (2 * spheroidal_frequencies(0, 1.02, 0.48)[0])
+    assert reference["linear"]["collapse_time"] == pytest.approx(linear, rel=1e-10)
+    nonlinear_excess = reference["radial_1d"]["collapse_time"] / linear - 1
+    assert nonlinear_excess > 0.04  # the 1D nonlinear model is slower than the linear one
+    assert error["linear"]["collapse_time"] == pytest.approx(nonlinear_excess, abs=1.5e-3)
+    time_scale = math.sqrt(1100 * 1e-6**2 / 20e6)  # runs/collapse.toml: rho, R_I, mu
+    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * time_scale, rel=1e-12)
 
 
 @pytest.mark.slow
@@ -82,15 +92,30 @@ def test_two_ranks_give_the_serial_collapse_time(tmp_path):
 
 @pytest.mark.slow
 def test_adaptive_step_reaches_the_same_collapse_time(tmp_path):
-    """study.time_adapt = "basic" (PETSc TSAdapt) runs and meets the same 0.5 % bound as the fixed step.
+    """study.time_adapt = "basic" (PETSc TSAdapt) adapts the step and meets the same 0.5 % bound as the fixed step.
 
-    Thick shell at small load (measured: 158 adaptive steps, error 1.7e-3,
-    against 30 fixed steps, 1.4e-3): the adaptive step follows the thickness
-    modes, which is why a fixed step is the default.
+    Thick shell at small load (measured: 158 adaptive steps from 1.9e-3 to 5.5e-3, error 1.7e-3, against 30
+    fixed steps of 2.4e-2, 1.4e-3): the adaptive step follows the thickness modes, which is why a fixed step
+    is the default. The adaptive and the fixed-step collapse times agree to 3.4e-4 (asserted 4e-3, inside the
+    time tolerance 1e-2); the step sizes must vary (measured max/min 2.9) and sum to the run's end time.
     """
-    summary = run_in_process(tmp_path, [
-        "study.time_adapt=basic", "study.time_tolerance=1e-2", "geometry.outer_radius=1.1e-6",
-        "material.poisson_ratio=0.3", "load.inner_pressure=2e3", "geometry.mesh_size=1.5e-7", "study.load_steps=1",
-        *SHORT], COLLAPSE)
+    import numpy as np
+
+    case = ["geometry.outer_radius=1.1e-6", "material.poisson_ratio=0.3", "load.inner_pressure=2e3",
+            "geometry.mesh_size=1.5e-7", "study.load_steps=1", *SHORT]
+    summary = run_in_process(tmp_path / "adaptive", ["study.time_adapt=basic", "study.time_tolerance=1e-2", *case],
+                             COLLAPSE)
+    fixed = run_in_process(tmp_path / "fixed", case, COLLAPSE)
     assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3
-    assert summary["results"]["steps"] != round(0.3 * 100)  # the step size was adapted
+    adaptive_time, fixed_time = summary["results"]["collapse_time"], fixed["results"]["collapse_time"]
+    assert abs(adaptive_time / fixed_time - 1) < 4e-3, (adaptive_time, fixed_time)
+
+    def times(directory):
+        rows = (directory / "out" / "history.csv").read_text().splitlines()[1:]
+        return np.array([float(row.split(",")[1]) for row in rows])
+
+    steps, fixed_steps = np.diff(times(tmp_path / "adaptive")), np.diff(times(tmp_path / "fixed"))
+    assert len(steps) == summary["results"]["steps"]
+    assert np.ptp(fixed_steps) < 1e-9 * fixed_steps[0]  # the fixed step is fixed
+    assert steps.min() > 0 and steps.max() / steps.min() > 1.5, (steps.min(), steps.max())  # the adaptive one varies
+    assert steps.sum() == pytest.approx(fixed_steps.sum(), rel=1e-6)  # both reach the end time
