@@ -52,9 +52,13 @@ def uninterrupted(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
-def _history_steps(out) -> list[int]:
+def _history_rows(out) -> list[dict]:
     with open(out / "history.csv", newline="") as handle:
-        return [int(row["step"]) for row in csv.DictReader(handle)]
+        return list(csv.DictReader(handle))
+
+
+def _history_steps(out) -> list[int]:
+    return [int(row["step"]) for row in _history_rows(out)]
 
 
 def _series_times(out) -> dict[str, list[float]]:
@@ -81,7 +85,8 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     ranks; the acceptance asks 1e-6): TSALPHA2's acceleration is restored, not
     re-estimated (a naive restart from u and u_t alone is 1e-4 off after five
     steps), and the values are matched to the dofs by coordinates, so another
-    rank count (or partition) resumes too. The history has every step once, and
+    rank count (or partition) resumes too. The history has every step once, with the
+    uninterrupted values (1e-6; the period is beyond these 0.3 periods), and
     the field series are valid and continued without duplicated times.
     """
     full_out, full_summary = uninterrupted
@@ -94,10 +99,14 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     result = command(_args(out, "--resume"), ranks=2)
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["results"]["collapse_time"] == pytest.approx(full_summary["results"]["collapse_time"], rel=1e-6)
-    assert summary["results"]["period"] == full_summary["results"]["period"]  # both None or equal
-    assert summary["results"]["energy_drift"] == pytest.approx(full_summary["results"]["energy_drift"], rel=1e-6)
+    for key in ("collapse_time", "outer_collapse_time", "min_inner_displacement", "energy_drift"):
+        assert summary["results"][key] == pytest.approx(full_summary["results"][key], rel=1e-6), key
+    got, expected = summary["results"]["collapse_time"], full_summary["results"]["collapse_time"]
+    assert abs(got / expected - 1) < 1e-12, f"restart error {abs(got / expected - 1):.1e}"  # round-off, not just 1e-6
     assert _history_steps(out) == list(range(31))
+    for row, full_row in zip(_history_rows(out), _history_rows(full_out)):  # the restored steps and the recomputed ones
+        for key in ("time", "inner_radial_displacement", "total_energy"):
+            assert float(row[key]) == pytest.approx(float(full_row[key]), rel=1e-6, abs=1e-15), (row["step"], key)
     resumed, full = _series_times(out), _series_times(full_out)
     assert resumed.keys() == full.keys() and len(resumed) == 4
     for name, times in resumed.items():
