@@ -21,14 +21,19 @@ def test_coarse_collapse_time_matches_nonlinear_1d(tmp_path):
 
     The collapse time against the 1D nonlinear dynamics (Verlet on 1D elements, same energy): measured
     7.6e-4 at this mesh (7.2e-4 at the headline's 0.08 R_I: the time step's error), so 5e-3 is asserted,
-    the acceptance bound. The linear theory pi/(2 omega_1) is 5.35 % short at p/mu = 0.01; the band pins it.
+    the acceptance bound. The linear theory pi/(2 omega_1) is 5.35 % short at p/mu = 0.01: the 1D nonlinear
+    model's own excess over it (5.43 %) to within the 3D-1D difference (measured 8.0e-4, asserted 1.5e-3, the
+    time step's error that the 1D check above bounds).
     """
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.end_periods=0.3"], COLLAPSE)
     assert summary["converged"] is True
     error = summary["error"]
     assert error["radial_1d"]["collapse_time"] < 5e-3
     assert error["radial_1d"]["outer_collapse_time"] < 5e-3
-    assert 0.045 < error["linear"]["collapse_time"] < 0.065
+    reference = summary["reference"]
+    nonlinear_excess = reference["radial_1d"]["collapse_time"] / reference["linear"]["collapse_time"] - 1
+    assert nonlinear_excess > 0.04  # the load is not small
+    assert error["linear"]["collapse_time"] == pytest.approx(nonlinear_excess, abs=1.5e-3)
     assert summary["results"]["steps"] == 30
 
 

@@ -31,12 +31,16 @@ def test_coarse_inflation_matches_nonlinear_1d(serial):
     """p/mu = 0.01 on the thesis shell: the 3D displacements are the 1D nonlinear solution's (2.98)-(2.100).
 
     Measured at h = 0.15 R_I: 1.06e-4 on both faces (6.6e-6 at the headline's 0.08 R_I), so 1e-3 is
-    asserted. The linear theory (2.117) is 26 % off at this load; the band pins that the load is not small.
+    asserted. The linear theory (2.117) is 26 % off at this load (the load is not small): the 1D nonlinear
+    solution's own distance from it, to within the 3D-1D error (measured 1.3e-4, asserted 1.5e-3).
     """
     assert serial["converged"] is True
+    reference = serial["reference"]
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
         assert serial["error"]["radial_1d"][key] < 1e-3
-        assert 0.2 < serial["error"]["linear"][key] < 0.3
+        nonlinear_excess = abs(reference["radial_1d"][key] / reference["linear"][key] - 1)
+        assert nonlinear_excess > 0.2
+        assert serial["error"]["linear"][key] == pytest.approx(nonlinear_excess, abs=1.5e-3), key
 
 
 @pytest.mark.fast

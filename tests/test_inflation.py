@@ -21,13 +21,17 @@ def test_headline_case_matches_nonlinear_1d(tmp_path):
 
     The acceptance bound is 0.5 %; the measured error is 7e-6, so 1e-4 is
     asserted to catch a regression long before it matters. The linear theory
-    is 26 % off at this load, which the test also pins: p/mu = 0.01 is not small.
+    is 26 % off at this load, which the test also pins: p/mu = 0.01 is not small. That 26 % must be the 1D
+    nonlinear solution's own distance from (2.117), to within the 3D-1D error (measured 8.4e-6, asserted 1e-4).
     """
     summary = run_in_process(tmp_path, [])
     assert summary["converged"] is True
+    reference = summary["reference"]
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
         assert summary["error"]["radial_1d"][key] < 1e-4
-        assert 0.2 < summary["error"]["linear"][key] < 0.3
+        nonlinear_excess = abs(reference["radial_1d"][key] / reference["linear"][key] - 1)
+        assert nonlinear_excess > 0.2  # the load is not small
+        assert summary["error"]["linear"][key] == pytest.approx(nonlinear_excess, abs=1e-4), key
     assert summary["results"]["inner_spread"] < 1e-4 * summary["results"]["inner_radial_displacement"]
 
 
