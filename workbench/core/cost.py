@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -192,15 +193,18 @@ def _whole(x: float, up: bool = False) -> int:
 
 
 def available_memory() -> int:
-    """Bytes of memory a new process can use: MemAvailable of /proc/meminfo, else the physical memory."""
+    """Bytes of memory a new process can use: MemAvailable of /proc/meminfo, else the physical memory; under MPI
+    the smallest over the ranks, so that every rank refuses alike (each prepares the scene, and one that went on
+    alone would wait in a collective for ever)."""
     try:
         with open("/proc/meminfo", encoding="ascii") as meminfo:
-            for line in meminfo:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+            available = next(int(line.split()[1]) * 1024 for line in meminfo if line.startswith("MemAvailable:"))
+    except (OSError, StopIteration):
+        available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    mpi = sys.modules.get("mpi4py.MPI")  # only when the process uses MPI already: importing it would start MPI
+    if mpi is None or not mpi.Is_initialized() or mpi.Is_finalized() or mpi.COMM_WORLD.size == 1:
+        return available
+    return mpi.COMM_WORLD.allreduce(available, op=mpi.MIN)
 
 
 def refuse_large(scene: Scene, cost: Cost) -> None:
