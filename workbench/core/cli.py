@@ -23,6 +23,8 @@ def _parser() -> argparse.ArgumentParser:
                          help="override a dotted scene key, e.g. --set material.poisson_ratio=0.45")
         sub.add_argument("--accuracy", metavar="PRESET",
                          help="accuracy preset draft|standard|fine (the same as --set solver.accuracy=PRESET)")
+        sub.add_argument("--allow-large", action="store_true",
+                         help="run even what the cost estimate says cannot finish here (memory, time steps, index range)")
         if name == "run":
             sub.add_argument("--out", type=Path, help="output directory (default: output.directory or results/<name>)")
             sub.add_argument("--quiet", action="store_true", help="no progress on stdout (run.log still gets it)")
@@ -31,6 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     sweep = commands.add_parser("sweep", help="run a parameter sweep (cases spread over the MPI ranks)")
     sweep.add_argument("sweep", type=Path, help="sweep file (TOML): base scene(s) and values of dotted keys")
     sweep.add_argument("--out", type=Path, help="output directory (default: results/<sweep file stem>)")
+    sweep.add_argument("--allow-large", action="store_true",
+                       help="run even what the cost estimate says cannot finish here (memory, time steps, index range)")
     study = commands.add_parser("study", help="studies of the workbench itself").add_subparsers(dest="kind", required=True)
     accuracy = study.add_parser("accuracy", help="error against cost on a ladder of resolutions (README: What accuracy costs)")
     accuracy.add_argument("scenes", type=Path, nargs="+", metavar="SCENE", help="scene file(s): inflation, collapse, modes")
@@ -108,7 +112,7 @@ def _command(args: argparse.Namespace, comm, say) -> int:
     if args.accuracy is not None:
         args.overrides.append(f"solver.accuracy={args.accuracy!r}")
     try:
-        prepared = prepare(args.scene, args.overrides)
+        prepared = prepare(args.scene, args.overrides, allow_large=args.allow_large)
     except ValueError as error:  # a study's physical checks raise ValueError: the same one line
         raise InputError(str(error)) from None
     finally:  # importing gmsh (in prepare) makes Ctrl-C kill the process outright: back to KeyboardInterrupt
@@ -117,7 +121,7 @@ def _command(args: argparse.Namespace, comm, say) -> int:
     if args.command == "check":
         derived = ", ".join(f"{key} = {value:.6g}" for key, value in scene.derived().items())
         effects = ", ".join(scene.effects_active) or "none"
-        say(f"{args.scene}: ok ({scene.study.type}; {derived}; effects: {effects})")
+        say(f"{args.scene}: ok ({scene.study.type}; {derived}; effects: {effects}; cost: {prepared.cost.describe()})")
         return 0
     from workbench.core.runner import run_scene
 
@@ -139,7 +143,7 @@ def _sweep(args: argparse.Namespace, comm, say) -> int:
     from workbench.core.sweep import SweepError, load_sweep, run_sweep
 
     try:
-        sweep = load_sweep(args.sweep)
+        sweep = load_sweep(args.sweep, allow_large=args.allow_large)
     except SweepError as error:
         raise InputError(str(error)) from None
     say(f"sweep {sweep.name}: {len(sweep.cases)} cases, {sweep.parallel} over {comm.size} rank(s)")

@@ -151,8 +151,9 @@ def _combinations(raw: dict, source: Path) -> list[dict]:
     return [{**g, **z} for g in product for z in rows]
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Parse the sweep file and validate every case (scene, study scope, cheap physics) before anything runs."""
+def load_sweep(path: str | Path, allow_large: bool = False) -> Sweep:
+    """Parse the sweep file and validate every case (scene, study scope, cheap physics, the cost estimate unless
+    ``allow_large``) before anything runs."""
     from workbench.core.prepare import prepare
 
     source = Path(path)
@@ -184,7 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
             overrides = [*shared, *(_override(k, v) for k, v in values.items()), *own]
             index = len(cases)
             try:
-                prepared = prepare(base, overrides)
+                prepared = prepare(base, overrides, allow_large=allow_large)
             except (SceneError, ValueError) as error:
                 raise SweepError(f"{source}: case {index} ({base.name}, "
                                  f"{', '.join(f'{k} = {_text(v)}' for k, v in values.items())}): {error}") from None
