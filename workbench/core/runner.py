@@ -9,6 +9,7 @@ from pathlib import Path
 
 from mpi4py import MPI
 
+from workbench.core.cost import estimate as estimate_cost
 from workbench.core.failures import INTERRUPTED_STATUS, SIGNAL_NAMES, Interrupted, StudyFailure
 from workbench.core.outputs import SOURCE_ROOT, RunOutput, provenance
 from workbench.core.presets import run_accuracy
@@ -76,8 +77,11 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
     out.write_text("resolved_scene.toml", scene.to_toml())
     out.write_json("provenance.json", provenance(comm, argv))
     out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
+    cost = estimate_cost(scene)
+    out.log(f"cost estimate: {cost.describe()}")
     summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size,
-               "effects_active": list(scene.effects_active), "nondimensional": scene_numbers(scene)}
+               "effects_active": list(scene.effects_active), "nondimensional": scene_numbers(scene),
+               "cost_estimate": cost.as_dict()}
     collective = True  # False once a Ctrl-C came outside a checkpointing loop
     try:
         summary.update(study.run(scene, out))
