@@ -134,7 +134,7 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     # linearisation above.
     assert r["natural_frequency_hz"] == pytest.approx(5.03728e6, rel=1e-5)
     assert r["relaxation_time_s"] == pytest.approx(4.54067e-7, rel=1e-5)
-    assert r["damping_coefficient"] * r["relaxation_time_s"] == pytest.approx(1.0)
+    assert r["damping_coefficient"] == pytest.approx(damping / 2, rel=1e-8)
     assert abs(r["nonlinear_small_amplitude_frequency_hz"] / r["natural_frequency_hz"] - 1) < 0.005
     assert err["linear"]["frequency_vs_damped"] < 5e-4
     assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 0.01
