@@ -149,7 +149,10 @@ def test_headline_load_is_not_small() -> None:
 
     The thesis linearises because p_hat = 0.01 << 1, but the thin-shell
     strains are ~p_hat/(Y_O - 1); the measured nonlinear-vs-linear difference
-    of the displacements is about 26%.  The band guards the measured value.
+    of the displacements is about 26%. The independent checks of the nonlinear
+    solution are test_bvp_and_shooting_agree (two solvers, 1e-8) and
+    test_bvp_solution_satisfies_thesis_equations; the numbers here are
+    regression values on top of them.
     """
     nl, lin = nonlinear_inflation(**HEADLINE), linear_inflation(**HEADLINE)
     d_in = _rel(nl.inner_displacement, lin.inner_displacement)
@@ -157,8 +160,9 @@ def test_headline_load_is_not_small() -> None:
     print(f"inner: nonlinear {nl.inner_displacement:.10f}, linear {lin.inner_displacement:.10f}, rel {d_in:.4f}")
     print(f"outer: nonlinear {nl.outer_displacement:.10f}, linear {lin.outer_displacement:.10f}, rel {d_out:.4f}")
     assert d_in > 0.01 and d_out > 0.01
-    assert 0.25 < d_in < 0.27
-    assert 0.25 < d_out < 0.27
+    # Regression values, measured on the headline shell (bvp); the independent checks are named in the docstring.
+    assert d_in == pytest.approx(0.260408, abs=1e-5)
+    assert d_out == pytest.approx(0.263844, abs=1e-5)
     assert nl.cavity_volume_ratio == pytest.approx(nl.y[0] ** 3)
 
 
