@@ -138,6 +138,7 @@ class Cost:
 
 
 def _count(n: int) -> str:
+    """``12 330``, or ``7.2e+09`` from 10^7 up."""
     return f"{n:,}".replace(",", " ") if n < 10**7 else f"{n:.2g}"
 
 
@@ -173,6 +174,8 @@ def estimate(scene: Scene) -> Cost:
         steps = _steps(scene)
         solve *= (MIXED_FACTOR if mixed else 1.0) * (TIME_STEPPING_FACTOR if steps is not None else 1.0)
         kind = scene.study.type
+        # a collapse classifies modes in its modal check: when asked for, or when non-spherical growth is flagged,
+        # which a seeded imperfection is there to provoke
         if kind in ("modes", "buckling") or (kind == "collapse" and (scene.study.stability_check or scene.geometry.imperfection)):
             solve += MODE_BASIS_BYTES_PER_POINT * mesh.outer_points
         if kind == "collapse":
