@@ -35,14 +35,14 @@ def test_surface_tension_is_the_laplace_pressure(tmp_path):
 
     The 3D shell with surface energies on both faces matches the 1D
     equilibrium whose boundary conditions are tau_rr = -(p - 2 gamma_1/r)
-    and -(2 gamma_2/r); the tension moves the answer by ~2 % of itself, 100x
-    the tolerance.
+    and -(2 gamma_2/r); the tension moves the answer by ~2 % of itself, 300x
+    the tolerance (measured 5.8e-6 on both faces, asserted 6e-5).
     """
     summary = run_in_process(tmp_path, TENSION)
     assert summary["effects_active"] == ["surface_tension"]
     assert "SurfaceTension(inner)" in summary["terms_built"] and "SurfaceTension(outer)" in summary["terms_built"]
-    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-4
-    assert summary["error"]["radial_1d"]["outer_radial_displacement"] < 1e-4
+    for key in ("inner_radial_displacement", "outer_radial_displacement"):
+        assert summary["error"]["radial_1d"][key] < 6e-5, summary["error"]
 
 
 def test_gas_ambient_and_tension_equilibrium(tmp_path):
@@ -50,15 +50,16 @@ def test_gas_ambient_and_tension_equilibrium(tmp_path):
 
     The gas enters Newton's Jacobian as an exact rank-one term, so each load
     step converges quadratically (at most 4 iterations), and its reported
-    pressure obeys p_g = P_g0 (V_0/V)^kappa with the reported cavity volume.
+    pressure obeys p_g = P_g0 (V_0/V)^kappa with the reported cavity volume (to round-off). Measured 5.3e-6
+    from the 1D equilibrium, asserted 6e-5.
     """
     summary = run_in_process(tmp_path, GAS + TENSION + ["study.load_steps=4"])
     results = summary["results"]
     assert summary["effects_active"] == ["ambient", "gas", "surface_tension"]
-    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-4
+    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 6e-5, summary["error"]
     gas_pressure0 = 101325.0 + 2 * 0.5 / 1e-6 + 2 * 0.5 / 1.02e-6
     expected = gas_pressure0 * results["cavity_volume_ratio"] ** -1.095
-    assert results["gas_pressure_pa"] == pytest.approx(expected, rel=1e-5)
+    assert results["gas_pressure_pa"] == pytest.approx(expected, rel=1e-12)  # measured 2e-16
 
 
 @pytest.mark.fast
@@ -77,7 +78,7 @@ def test_gas_stiffens_the_breathing_mode(tmp_path):
     """Gas alone adds the radial stiffness 3 kappa P_g0 / R_I on the inner face (per area, linearised).
 
     The 3D mode agrees with the exact frequency equation with the gas
-    boundary condition (0.1 %), and its shift of omega^2 from the vacuum
+    boundary condition (measured 1.15e-4, asserted 1e-3), and its shift of omega^2 from the vacuum
     shell with the first-order (Rayleigh-quotient) shift of that stiffness on
     the vacuum breathing mode (1 %; measured 0.3 %, the second order).
     """
@@ -95,18 +96,20 @@ def test_bubble_in_water_breathing_frequency(tmp_path):
 
     The liquid's added mass rho_L R (45 times the shell's rho_s h) enters the
     mass matrix as a rank-one term; without it the mode would sit at the
-    vacuum frequency, 6.6 times higher.
+    vacuum frequency, 6.6 times higher. Measured 2.2e-4 from the exact reference (asserted 2e-3); the
+    thin-shell oscillator is a model O(h/R) = 2 % away (measured 4.6e-3), so 2 % is its bound.
     """
     summary = run_in_process(tmp_path, [], BUBBLE)
     results = summary["results"]
     assert summary["effects_active"] == ["ambient", "gas", "liquid"]
-    assert summary["error"]["bubble_linear"]["breathing_frequency"] < 0.01
+    assert summary["error"]["bubble_linear"]["breathing_frequency"] < 2e-3, summary["error"]
     assert summary["error"]["thin_shell"]["breathing_frequency"] < 0.02
     assert results["stable"] is True
     assert results["shift_from_vacuum"] < -0.8
     assert results["breathing_collapse_time_s"] > 6 * results["vacuum_breathing_collapse_time_s"]
     hz = results["breathing_frequency_hz"]
-    assert hz == pytest.approx(results["breathing_frequency"] / (2 * math.pi * summary["nondimensional"]["time_scale_s"]))
+    time_scale = math.sqrt(1100 * 1e-6**2 / 20e6)  # sqrt(rho R_I^2 / mu) of runs/bubble_in_liquid.toml
+    assert hz == pytest.approx(results["breathing_frequency"] / (2 * math.pi * time_scale), rel=1e-12)
 
 
 @pytest.mark.fast
@@ -130,17 +133,18 @@ def test_small_collapse_in_water_is_the_linear_mode(tmp_path):
     The liquid's wall pressure (Rayleigh-Plesset) is assembled from the
     volume the outer face encloses and its rates, and its added mass enters
     the time integrator's Jacobian as a rank-one term; the collapse time is
-    within 0.5 % of pi/(2 omega) of the shell-gas-liquid reference (measured
-    1.5e-4), 6.6 times the vacuum shell's.
+    within 0.5 % (the acceptance) of pi/(2 omega) of the shell-gas-liquid reference (measured
+    1.7e-4, asserted 2e-3), 6.6 times the vacuum shell's.
     """
     summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + COARSE + ["load.inner_pressure=2000", "study.end_periods=0.6"],
                              BUBBLE)
     assert summary["converged"], summary.get("failure")
     assert {"Liquid(outer)", "Gas(inner)"} <= set(summary["terms_built"])
     assert "FollowerPressure(outer)" not in summary["terms_built"]  # the liquid carries the ambient pressure
-    assert summary["error"]["bubble_linear"]["collapse_time"] < 5e-3
-    results, scale = summary["results"], summary["nondimensional"]["time_scale_s"]
-    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * scale)
+    assert summary["error"]["bubble_linear"]["collapse_time"] < 2e-3, summary["error"]
+    results = summary["results"]
+    scale = math.sqrt(1100 * 1e-6**2 / 20e6)  # the time unit sqrt(rho R_I^2 / mu) of runs/bubble_in_liquid.toml
+    assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * scale, rel=1e-12)
     assert results["collapse_time"] > 6 * breathing.collapse_time_linear(1.02, 0.48)  # the vacuum shell's
 
 
@@ -150,14 +154,15 @@ def test_shell_viscosity_decay_rate(tmp_path):
     eta_s = 5 mPa s on the thesis shell in vacuum gives a decay rate ~5 % of
     the frequency; the rate fitted to 2.6 periods of the 3D oscillation is
     within 2 % of Im(omega) of the viscoelastic frequency equation (measured
-    0.3 %), and the damped collapse time pi/2 + atan(delta/w) over w within 1 %.
+    0.28 %: the fit over 2.6 periods), and the damped collapse time pi/2 + atan(delta/w) over w within 5e-4
+    (measured 4.3e-5).
     """
     summary = run_in_process(tmp_path, COARSE + ["shell_viscosity.viscosity=0.005", "load.inner_pressure=2000",
                                         "study.end_periods=2.6", "study.steps_per_period=60"], COLLAPSE)
     assert summary["terms_built"] == ["NeoHookean", "ShellViscosity", "Inertia"]
     error = summary["error"]["bubble_linear"]
-    assert error["decay_rate"] < 0.02
-    assert error["collapse_time"] < 0.01
+    assert error["decay_rate"] < 0.02, error
+    assert error["collapse_time"] < 5e-4, error
     linear = summary["reference"]["bubble_linear"]
     assert linear["decay_rate"] > 0.04 * linear["breathing_frequency"]
 
@@ -169,8 +174,8 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     Driven from rest at the breathing frequency and 30 % above it, the
     forced part of the inner displacement (fitted with the free transient of
     the damped linear root) matches |u(a)| of the linear forced response
-    within 2 % (measured 0.1 % at resonance); off resonance it is several
-    times smaller, so the check follows the resonance curve.
+    within 1 % at resonance (measured 0.10 %) and 2 % 30 % above it (measured 0.69 %: the off-resonance
+    amplitude is several times smaller, the transient's share larger), so the check follows the resonance curve.
     """
     from workbench.core.scene_format import load_scene
     from workbench.core.spherical import bubble_reference
@@ -181,7 +186,7 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
     frequency = ratio * breathing_frequency(bubble).real / (2 * math.pi)
     summary = run_in_process(tmp_path, IN_WATER_COLLAPSE + COARSE + water + [
         f"ultrasound.frequency={frequency}", "study.end_periods=3", "study.steps_per_period=60"], BUBBLE)
-    assert summary["error"]["bubble_linear"]["forced_amplitude_m"] < 0.02
+    assert summary["error"]["bubble_linear"]["forced_amplitude_m"] < (0.01 if ratio == 1.0 else 0.02), summary["error"]
     resonant = abs(forced_response(bubble, 2 * math.pi * frequency / ratio, 1000.0)[0])
     assert summary["results"]["forced_amplitude_m"] < resonant * (1.0 if ratio == 1.0 else 0.5) * 1.02
 
