@@ -131,19 +131,23 @@ def test_incompressible_inflation(tmp_path, nu):
 @pytest.mark.hard
 @pytest.mark.parametrize("nu", NUS)
 def test_incompressible_breathing_mode(tmp_path, nu):
-    """The breathing mode changing only nu, identified by its shape: the exact root of det M to 0.1 % (the hard case
-    asks 1 %) and, from nu = 0.499, the incompressible closed form to 1 %; finite outputs, mode shapes included."""
+    """The breathing mode changing only nu, identified by its shape: the exact root of det M to 4e-5 (the hard case
+    asks 1 %; measured 3.5e-6 at nu = 0.49, 3.2e-7 at 0.499 and 0.4999) and, from nu = 0.499, the incompressible
+    closed form to 0.5/beta (the compressible root's own distance from it, measured 0.33/beta); finite outputs, mode
+    shapes included."""
     summary, out = _run(tmp_path, "incompressible_modes.toml", nu, "output.plots=false")
     assert summary["converged"]
     assert summary["formulation"] == ("mixed" if nu >= 0.495 else "displacement")
-    assert summary["error"]["linear"]["breathing_frequency"] < 1e-3
-    if nu >= 0.499:  # the compressible root is within 0.13/beta of the incompressible one (1.3 % at nu = 0.49)
-        assert summary["results"]["breathing_frequency"] == pytest.approx(incompressible.breathing_frequency(RATIO), rel=0.01)
+    assert summary["error"]["linear"]["breathing_frequency"] < 4e-5, summary["error"]
+    if nu >= 0.499:  # the compressible root is 0.33/beta below the incompressible one (measured 1.33e-3 at 0.499)
+        expected = incompressible.breathing_frequency(RATIO)
+        assert summary["results"]["breathing_frequency"] == pytest.approx(expected, rel=0.5 / _beta(nu))
     assert summary["results"]["modes_below_breathing"] > 0
     assert assert_finite_outputs(out) >= 3
 
 
 @pytest.mark.hard
+@pytest.mark.mpi
 def test_mixed_inflation_serial_and_two_ranks_agree(tmp_path):
     """The mixed block solve partitions u and the P1 pressure over two ranks: the same inflation to 1e-9
     (coarse in-plane mesh, four load steps, to keep it short)."""

@@ -7,6 +7,7 @@ under a second. A failure names the modules to change.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -141,3 +142,29 @@ def test_no_module_over_the_size_limit(package):
 def test_the_cycle_finder_finds_a_cycle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+#: What in a test's source starts mpirun: the command helper with two ranks, mpirun itself, the serial-vs-two-ranks
+#: helper, a ladder's --ranks.
+STARTS_MPIRUN = re.compile(r"ranks\s*=\s*2|\"mpirun\"|summaries_serial_and_two_ranks|\"--ranks\"")
+
+
+def test_every_test_that_starts_mpirun_carries_the_mpi_marker():
+    """`make test MARK="not mpi"` must run no mpirun: a test that starts one (directly or through a helper of its
+    module) is marked mpi, on itself or on its module."""
+    unmarked = []
+    for path in sorted((REPO / "tests").glob("test_*.py")):
+        source = path.read_text()
+        tree = ast.parse(source)
+        module_marks = " ".join(ast.unparse(node.value) for node in tree.body if isinstance(node, ast.Assign)
+                                and any(getattr(target, "id", "") == "pytestmark" for target in node.targets))
+        functions = [node for node in tree.body if isinstance(node, ast.FunctionDef)]
+        helpers = {f.name for f in functions if not f.name.startswith("test_") and STARTS_MPIRUN.search(ast.get_source_segment(source, f))}
+        for function in functions:
+            body = ast.get_source_segment(source, function)
+            if not function.name.startswith("test_") or not (STARTS_MPIRUN.search(body) or any(f"{h}(" in body for h in helpers)):
+                continue
+            marks = " ".join(ast.unparse(d) for d in function.decorator_list) + " " + module_marks
+            if "mark.mpi" not in marks:
+                unmarked.append(f"{path.name}::{function.name}")
+    assert not unmarked, f"start mpirun without the mpi marker: {unmarked}"

@@ -126,6 +126,7 @@ def test_linearised_equations_on_the_small_load_solution(tmp_path):
     assert 0.02 < check["g_through_thickness"] < 0.2
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("scene_file", [EQUILIBRATED, TRACTION, REPO / "runs" / "open_angle_displacement.toml"])
 def test_open_angle_same_summary_under_mpi(tmp_path, scene_file):
     """Serial and mpirun -n 2 give the same answer in every rim mode (allreduced measures, reactions and point samples).

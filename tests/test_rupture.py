@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -15,7 +16,8 @@ SHORT = ["geometry.mesh_size=1e-7", "study.load_steps=4", "study.end_periods=2",
 
 
 def test_rupture_conserves_energy_and_writes_a_time_series(tmp_path):
-    """Acceptance: with rho_inf = 1 and no load left, K + W stays at the released strain energy to 1e-3.
+    """Acceptance: with rho_inf = 1 and no load left, K + W stays at the released strain energy to 1e-3 (measured
+    9.3e-6, so 1e-4 is asserted too); history.csv has the 40 steps once each, up to the end time.
 
     The run also writes a field time series ParaView opens (one XDMF grid per
     snapshot: steps 0, 10, 20, 30, 40), the rim starts at the loaded equilibrium
@@ -31,17 +33,22 @@ def test_rupture_conserves_energy_and_writes_a_time_series(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["converged"] is True
     results = summary["results"]
-    assert results["energy_drift"] < 1e-3  # measured 9.3e-6
+    assert results["energy_drift"] < 1e-3  # the acceptance bound
+    assert results["energy_drift"] < 1e-4, results["energy_drift"]  # measured 9.3e-6
     assert results["initial_strain_energy"] > 0
+    with open(out / "history.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(row["step"]) for row in rows] == list(range(41))
     theta_op = 2 * math.pi / 3
     assert results["initial_rim_polar_angle"] > theta_op + 0.03  # opened by the rim tension
     assert results["final_rim_polar_angle"] < results["initial_rim_polar_angle"]
-    assert results["end_time"] == pytest.approx(2 * results["time_step"] * 20, rel=1e-9)
+    assert float(rows[-1]["time"]) == pytest.approx(results["end_time"], rel=1e-9)
     xdmf = (out / "fields.xdmf").read_text()
     assert xdmf.count('<Time Value=') >= 5 * 9  # 5 snapshots of 9 fields
     assert (out / "rupture.png").exists()
 
 
+@pytest.mark.mpi
 def test_rupture_same_summary_under_mpi(tmp_path):
     """Serial and mpirun -n 2 follow the same unfolding (10 steps): rim angles and energies to 1e-6."""
     sets = ["geometry.mesh_size=1e-7", "study.load_steps=2", "study.end_periods=0.5", "study.steps_per_period=20",
@@ -78,7 +85,6 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
     """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
     gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step 0..30 once (1.5 periods
     of 20 steps): a history cut short at the kill, or a step written twice, fails."""
-    import csv
     import signal
     import subprocess
 
