@@ -149,9 +149,9 @@ def test_full_shell_with_an_imperfection_buckles_and_is_flagged(tmp_path):
     assert growth["flag_time"] < summary["results"]["steps"] * results["time_step"]
     check = growth["modal_check"]
     assert check["unstable"] is True and check["lowest_omega_squared"] < 0 and check["negative_eigenvalues"] > 0
-    if results["collapse_time"] is not None:
-        assert results["collapse_time"] < growth["flag_time"]
-        assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3
+    assert results["collapse_time"] is not None, "the collapse precedes the flag: it must be read and checked"
+    assert results["collapse_time"] < growth["flag_time"]
+    assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3  # measured 8e-4
     assert results["period"] is None
     h = history(tmp_path)
     assert h["inner_degree_6"].max() == pytest.approx(seeded["max"], rel=1e-9)
