@@ -118,8 +118,9 @@ def test_weak_forcing_follows_the_closed_form_linear_response():
 @pytest.mark.fast
 def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     """Acceptance: for the Fig 4.2 set the reported f_0 and t_relax are the closed forms, and the nonlinear
-    free decay from 1e-3 gives the frequency within 0.5 % of f_0 (0.05 % of the damped linear frequency)
-    and the decay rate within 1 % of gamma_d; history and plots are written."""
+    free decay from 1e-3 gives the frequency within 0.5 % of f_0 (measured 0.24 %: the damping's own shift) and
+    0.05 % of the damped linear frequency (measured 4.9e-5), and the decay rate within 1e-3 of gamma_d (measured
+    8.4e-5); history and plots are written."""
     summary = run_in_process(tmp_path, ["output.plots=true"], SCENE)
     r, ref, err = summary["results"], summary["reference"], summary["error"]
     p = fig42()
@@ -136,8 +137,8 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     assert r["relaxation_time_s"] == pytest.approx(4.54067e-7, rel=1e-5)
     assert r["damping_coefficient"] == pytest.approx(damping / 2, rel=1e-8)
     assert abs(r["nonlinear_small_amplitude_frequency_hz"] / r["natural_frequency_hz"] - 1) < 0.005
-    assert err["linear"]["frequency_vs_damped"] < 5e-4
-    assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 0.01
+    assert err["linear"]["frequency_vs_damped"] < 5e-4, err
+    assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 1e-3, err
     assert ref["linear"]["decay_rate"] == r["damping_coefficient"]
     assert 1.5e-6 < r["max_radius"] < 1.7e-6 and 0.4e-6 < r["min_radius"] < 0.6e-6  # Fig 4.2: large, nonlinear swings
     out = tmp_path / "out"
@@ -151,7 +152,8 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
 @pytest.mark.fast
 def test_corrected_study_decays_at_its_own_rate(tmp_path):
     """The corrected equation's ODE (alpha_4 kept) must decay at its own gamma_d, 45 % above the thesis's,
-    so the difference between the variants is in the nonlinear model, not only in a formula."""
+    so the difference between the variants is in the nonlinear model, not only in a formula (measured 7.8e-5
+    from it, asserted 1e-3)."""
     summary = run_in_process(tmp_path, ["study.equation=corrected", f"material.isotropic_viscosity={ALPHA_4_MBBA}",
                                         "study.forcing_periods=1"], SCENE)
     r = summary["results"]
@@ -159,7 +161,7 @@ def test_corrected_study_decays_at_its_own_rate(tmp_path):
     assert r["damping_coefficient"] == pytest.approx(linearised(corrected)[1] / 2, rel=1e-8)  # the ODE's own damping
     # Regression value, measured on runs/lc_shell.toml with the corrected equation; the independent check is the line above.
     assert r["damping_coefficient"] == pytest.approx(3.19726e6, rel=1e-5)
-    assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 0.01
+    assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 1e-3
 
 
 @pytest.mark.fast
