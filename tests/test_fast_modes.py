@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from conftest import REPO, run_in_process
+from test_modes import exact_symmetric_modes_below_breathing
 
 MODES = REPO / "runs" / "modes.toml"
 
@@ -16,7 +15,10 @@ def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
     """runs/modes.toml at h = 0.15 R_I, six eigenpairs around the breathing estimate.
 
     The breathing mode, found by its shape (n = 0, radial participation ~1) among bending modes, is
-    within 4e-4 of the root of det M: measured 4.1e-5 at this mesh (1.9e-6 at 0.08 R_I).
+    within 4e-4 of the root of det M: measured 4.1e-5 at this mesh (1.9e-6 at 0.08 R_I). The modes counted below
+    it by matrix inertia are at most the exact equations' 36 (the finite-element frequencies are upper bounds, so
+    this mesh misses under-resolved high degrees: measured 25; the default mesh finds all 36, tests/test_modes.py),
+    so a spurious mode or a miscounted inertia shows.
     """
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.modes=6"], MODES)
     results = summary["results"]
@@ -24,4 +26,4 @@ def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
     breathing = results["modes"][results["breathing_mode_index"]]
     assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
     assert breathing["radial_participation"] > 0.99
-    assert results["breathing_collapse_time"] == pytest.approx(math.pi / (2 * results["breathing_frequency"]), rel=1e-12)
+    assert 0 < results["modes_below_breathing"] <= exact_symmetric_modes_below_breathing(1.02, 0.48)

@@ -11,29 +11,52 @@ from workbench.post.modeshapes import HarmonicBasis, mirror_octant, real_harmoni
 MODES = REPO / "runs" / "modes.toml"
 
 
+def exact_symmetric_modes_below_breathing(outer_ratio: float, nu: float) -> int:
+    """The modes of the hollow sphere below its breathing root that the octant holds (symmetric about x, y, z = 0).
+
+    Roots of the exact frequency equations (references/sphere_modes.py), each counted with the number of real
+    harmonics of its degree n the three mirror planes keep: spheroidal u = U Y e_r + V grad Y needs Y even in x,
+    y and z (n even, cos(m phi) with m even: n/2 + 1 of them); torsional u = W grad Y x e_r, a pseudo-vector,
+    needs Y odd in each (n odd, sin(m phi) with m even, 2 <= m < n: (n - 1)/2). Rigid modes are odd: none."""
+    from workbench.references.sphere_modes import spheroidal_frequencies, torsional_frequencies
+
+    breathing = spheroidal_frequencies(0, outer_ratio, nu)[0]
+    count, n = 0, 2
+    while True:  # the lower spheroidal branch rises with n (bending) past the breathing root, and so does torsion
+        spheroidal = sum(w < breathing for w in spheroidal_frequencies(n, outer_ratio, nu, 2))
+        torsional = sum(w < breathing for w in torsional_frequencies(n + 1, outer_ratio, nu, 1))
+        if not spheroidal and not torsional and n > 4:
+            return count
+        count += spheroidal * (n // 2 + 1) + torsional * (n // 2)
+        n += 2
+
+
 @pytest.mark.parametrize("nu, outer_ratio", [(0.48, 1.02), (0.3, 1.02), (0.45, 1.1)])
 def test_breathing_frequency_is_the_exact_root(tmp_path, nu, outer_ratio):
-    """The breathing mode of the octant is within 0.1 % of the root of det M (2.154); measured ~2e-6.
+    """The breathing mode of the octant is the root of det M: measured 1.9e-6, 3.7e-7 and 1.75e-5 (the thick shell),
+    asserted 2e-4 (the acceptance is 0.1 %).
 
     It is found by its shape (n = 0, radial participation ~1), not its index:
-    for the thin shells dozens of bending modes lie below it.
+    for the thin shells dozens of bending modes lie below it, as many as the
+    exact frequency equations put there (36, 35 and 10 in the octant's subspace).
     """
     summary = run_in_process(tmp_path, [f"material.poisson_ratio={nu}", f"geometry.outer_radius={outer_ratio * 1e-6}"], MODES)
     results = summary["results"]
-    assert summary["error"]["linear"]["breathing_frequency"] < 1e-3
+    assert summary["error"]["linear"]["breathing_frequency"] < 2e-4, summary["error"]
     breathing = results["modes"][results["breathing_mode_index"]]
     assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
     assert breathing["radial_participation"] > 0.99
-    assert results["breathing_collapse_time"] == pytest.approx(np.pi / (2 * results["breathing_frequency"]))
-    assert results["modes_below_breathing"] >= sum(m["omega"] < results["breathing_frequency"] for m in results["modes"])
+    assert results["modes_below_breathing"] == exact_symmetric_modes_below_breathing(outer_ratio, nu)
 
 
 def test_thesis_shell_has_many_modes_below_breathing(tmp_path):
-    """For R_O/R_I = 1.02 the breathing mode is not the lowest: matrix inertia counts the symmetric modes below it."""
+    """For R_O/R_I = 1.02 the breathing mode is not the lowest: matrix inertia counts the symmetric modes below it,
+    as many as the exact frequency equations give in the octant's symmetric subspace (36: n = 2 to 14 spheroidal,
+    n = 3 torsional)."""
     summary = run_in_process(tmp_path, [], MODES)
     results = summary["results"]
     assert results["breathing_mode_index"] > 0
-    assert results["modes_below_breathing"] > 20  # 36 measured in the octant's symmetric subspace
+    assert results["modes_below_breathing"] == exact_symmetric_modes_below_breathing(1.02, 0.48)
 
 
 @pytest.mark.fast
@@ -71,18 +94,20 @@ def test_two_ranks_give_the_serial_breathing_frequency(tmp_path):
 def test_full_shell_n2_families_match_the_exact_frequencies(tmp_path):
     """The free full shell: six rigid modes labelled rigid; n = 2 spheroidal and torsional families, five-fold.
 
-    Both n = 2 frequencies are within 0.5 % of the exact hollow-sphere roots
-    (Lamb's problem, workbench.references.sphere_modes); measured 2e-5 and 2e-6.
+    Both n = 2 frequencies are the exact hollow-sphere roots (Lamb's problem,
+    workbench.references.sphere_modes): measured 2.2e-5 (spheroidal) and 1.6e-6
+    (torsional), asserted 2.5e-4 and 2e-5 (the acceptance is 0.5 %). The rigid
+    modes' |omega| is round-off: measured 9.4e-7 at most, asserted 1e-5.
     """
     summary = run_in_process(tmp_path, [], REPO / "runs" / "modes_full.toml")
     groups = summary["results"]["mode_groups"]
     rigid = [g for g in groups if g["kind"] == "rigid"]
     assert len(rigid) == 1 and rigid[0]["multiplicity"] == 6
-    assert all(abs(m["omega"]) < 1e-3 for m in summary["results"]["modes"] if m["kind"] == "rigid")
-    for kind in ("spheroidal", "torsional"):
+    assert all(abs(m["omega"]) < 1e-5 for m in summary["results"]["modes"] if m["kind"] == "rigid")
+    for kind, bound in (("spheroidal", 2.5e-4), ("torsional", 2e-5)):
         (group,) = [g for g in groups if g["kind"] == kind and g["degree"] == 2]
         assert group["multiplicity"] == 5
-        assert group["error"] < 5e-3
+        assert group["error"] < bound, (kind, group["error"])
     assert summary["results"]["breathing_frequency"] is None  # not among the lowest modes, and not invented
 
 
@@ -101,10 +126,33 @@ def test_buckling_pressure_is_zoellys_within_thin_shell_accuracy(tmp_path):
     assert 9 <= summary["results"]["buckling_mode_degree"] <= 15  # thin-shell theory: n ~ 12.4 for H/R = 0.02
 
 
+def quasi_static_breathing_shift(pressure_ratio: float, outer_ratio: float, nu: float) -> float:
+    """omega(p)/omega(0) - 1 of a one-degree-of-freedom breathing model from the 1D nonlinear inflation curve.
+
+    With the follower pressure acting on the inner face of area ~ y(1)^2, the tangent stiffness of the radial
+    mode is y(1)^2 dp/dy(1) along the equilibrium path, and the (Lagrangian) mass does not change: so
+    omega^2(p)/omega^2(0) = y(1)^2 (dp/dy(1))(p) / (dp/dy(1))(0), by central differences of the 1D reference.
+    It neglects the change of the mode's shape with the prestress."""
+    from workbench.references.radial import nonlinear_inflation
+
+    def inner(p):
+        return nonlinear_inflation(p, outer_ratio, nu).y[0]
+
+    h = 1e-5
+    slope = 2 * h / (inner(pressure_ratio + h) - inner(pressure_ratio - h))
+    slope0 = 2 * h / (inner(h) - inner(-h))
+    return float(np.sqrt(inner(pressure_ratio) ** 2 * slope / slope0) - 1)
+
+
 def test_loaded_states_are_labelled_stable_or_unstable(tmp_path):
-    """Inflated: stable; externally pressed past the buckling load: unstable (negative eigenvalues by inertia)."""
+    """Inflated: stable; externally pressed past the buckling load: unstable (negative eigenvalues by inertia).
+
+    The inflated shell's breathing mode softens toward the limit point by the one-degree-of-freedom estimate
+    from the 1D inflation curve: measured -17.13 % against the estimate's -16.91 % (a difference of 2.2e-3,
+    the mode's change of shape the estimate neglects), asserted 5e-3."""
     inflated = run_in_process(tmp_path / "in", ["load.inner_pressure=2e5"], MODES)["results"]
     assert inflated["stable"] is True
-    assert -0.25 < inflated["shift_from_stress_free"] < -0.1  # softened toward the limit point (measured -17 %)
+    estimate = quasi_static_breathing_shift(0.01, 1.02, 0.48)
+    assert inflated["shift_from_stress_free"] == pytest.approx(estimate, abs=5e-3), estimate
     pressed = run_in_process(tmp_path / "out", ["load.outer_pressure=4e4", "study.target_frequency=1e6"], MODES)["results"]
     assert pressed["stable"] is False and pressed["unstable_modes"] > 0
