@@ -39,8 +39,8 @@ def run(tmp_path: Path, scene: str, sets: tuple[str, ...] = (), status: int = 0)
 def test_ultrathin_inflation_on_the_automatic_layered_mesh(tmp_path, ratio, pressure):
     """A 2 nm and a 4 nm shell on 1 um at 41 % of their limit pressure match the 1D solution.
 
-    The acceptance bound is 1 %; measured 2.8e-5 on the automatic mesh (one
-    extruded layer at h = 0.15 R_I, 3 780 dofs), so 1e-3 is asserted. The dof
+    The acceptance bound is 1 %; measured 2.8e-5 on both shells and faces on the automatic mesh (one
+    extruded layer at h = 0.15 R_I, 3 780 dofs), so 3e-4 is asserted. The dof
     bound pins the cost: gmsh's unstructured default (h = 4 thicknesses) would
     need about a million dofs at 1.002.
     """
@@ -49,7 +49,7 @@ def test_ultrathin_inflation_on_the_automatic_layered_mesh(tmp_path, ratio, pres
     assert summary["converged"] is True
     assert summary["results"]["pressure_ratio"] < 0.5 * summary["results"]["limit_pressure_ratio_1d"]
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
-        assert summary["error"]["radial_1d"][key] < 1e-3
+        assert summary["error"]["radial_1d"][key] < 3e-4, summary["error"]
     assert summary["results"]["inner_spread"] < 1e-3 * summary["results"]["inner_radial_displacement"]
     assert summary["mesh"]["elements_through_thickness"] == pytest.approx(1.0)
     assert summary["mesh"]["cells_on_one_face"] == 0
@@ -59,11 +59,12 @@ def test_ultrathin_inflation_on_the_automatic_layered_mesh(tmp_path, ratio, pres
 
 @pytest.mark.parametrize("ratio", [1.002, 1.004])
 def test_ultrathin_breathing_frequency(tmp_path, ratio):
-    """The breathing mode of the ultrathin shells is the exact root of det M to 1e-3 (acceptance 1 %; measured 1.2e-5)."""
+    """The breathing mode of the ultrathin shells is the exact root of det M to 1.5e-4 (acceptance 1 %; measured
+    1.24e-5 and 1.26e-5)."""
     summary, _ = run(tmp_path, "ultrathin_modes.toml", (f"geometry.outer_radius={ratio * 1e-6}",))
     exact = breathing.breathing_frequency(ratio, 0.48)
-    assert summary["results"]["breathing_frequency"] == pytest.approx(exact, rel=1e-3)
-    assert summary["error"]["linear"]["breathing_frequency"] < 1e-3
+    assert summary["results"]["breathing_frequency"] == pytest.approx(exact, rel=1.5e-4)
+    assert summary["error"]["linear"]["breathing_frequency"] < 1.5e-4, summary["error"]
     assert summary["reference_check"]["passed"] is True
 
 
