@@ -9,7 +9,8 @@ and exits 1 if one went uncaught.
 
     .venv/bin/python tests/mutation_check.py [--only NAME] [--pytest-args "..."]
 
-It runs the fast tier up to five times (a few minutes each at most): run it alone on the machine.
+It runs the fast tier once unmutated (it must pass) and once per mutation, each to its first failure (a few
+minutes each at most): run it alone on the machine.
 """
 
 from __future__ import annotations
@@ -71,6 +72,13 @@ def copy_of_checkout(target: Path) -> Path:
     return target
 
 
+def fast_tier(root: Path, pytest_args: list[str]) -> str | None:
+    """Run the fast tier of the copy in ``root`` to its first failure; the failing test, or None."""
+    result = subprocess.run([sys.executable, "-m", "pytest", "-m", "fast", "-x", "-q", "-rfE", "-p", "no:cacheprovider",
+                             *pytest_args], cwd=root, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)})
+    return first_failure(result.stdout)
+
+
 def check(root: Path, mutation: Mutation, pytest_args: list[str]) -> tuple[str | None, float]:
     """Apply ``mutation`` in ``root``, run its fast tier to the first failure, restore the file; (the catching test,
     seconds)."""
@@ -81,24 +89,29 @@ def check(root: Path, mutation: Mutation, pytest_args: list[str]) -> tuple[str |
     start = time.perf_counter()
     try:
         path.write_text(original.replace(mutation.old, mutation.new))
-        result = subprocess.run([sys.executable, "-m", "pytest", "-m", "fast", "-x", "-q", "-rfE", "-p", "no:cacheprovider",
-                                 *pytest_args], cwd=root, capture_output=True, text=True,
-                                env={**os.environ, "PYTHONPATH": str(root)})
+        caught = fast_tier(root, pytest_args)
     finally:
         path.write_text(original)
-    return first_failure(result.stdout), time.perf_counter() - start
+    return caught, time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only mutations whose name contains NAME")
     parser.add_argument("--pytest-args", default="", help="extra pytest arguments, e.g. a test file to run first")
+    parser.add_argument("--no-control", action="store_true",
+                        help="skip the first run of the unmutated fast tier (which must pass, or every mutation looks caught)")
     args = parser.parse_args(argv)
     chosen = [m for m in MUTATIONS if not args.only or any(part in m.name for part in args.only)]
     print("| mutation | caught by | seconds |\n|---|---|---|", flush=True)
     missed = 0
     with tempfile.TemporaryDirectory(prefix="mutation-check-") as tmp:
         root = copy_of_checkout(Path(tmp))
+        if not args.no_control:
+            failing = fast_tier(root, args.pytest_args.split())
+            if failing:  # a failure without a mutation would be reported as a catch
+                print(f"the unmutated fast tier fails ({failing}): fix it first", file=sys.stderr)
+                return 2
         for mutation in chosen:
             caught, seconds = check(root, mutation, args.pytest_args.split())
             missed += caught is None
