@@ -136,3 +136,12 @@ def assert_finite_outputs(directory: Path) -> int:
             continue
         scanned += 1
     return scanned
+
+
+def assert_png(path: Path) -> None:
+    """A real PNG image of a plot's size, not an empty or truncated file."""
+    import matplotlib.image
+
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    height, width, _ = matplotlib.image.imread(path).shape
+    assert height > 200 and width > 300

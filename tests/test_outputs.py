@@ -15,7 +15,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import HEADLINE, REPO, command, run_in_process
+from conftest import HEADLINE, REPO, assert_png, command, run_in_process
 
 MODES = REPO / "runs" / "modes.toml"
 BUCKLING = REPO / "runs" / "buckling.toml"
@@ -40,15 +40,6 @@ def _capture_figures(monkeypatch) -> list[dict]:
 
     monkeypatch.setattr(plots, "_save", record)
     return seen
-
-
-def _assert_png(path) -> None:
-    """A real PNG image of a plot's size, not an empty or truncated file."""
-    import matplotlib.image
-
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    height, width, _ = matplotlib.image.imread(path).shape
-    assert height > 200 and width > 300
 
 
 @pytest.mark.fast
@@ -92,7 +83,7 @@ def test_mode_shapes_and_spectrum_are_the_summarys_modes(tmp_path, monkeypatch):
     omega_exact = summary["reference"]["linear"]["breathing_frequency"]
     (root_line,) = [ys for label, _, ys in spectrum["lines"] if "breathing root" in label]
     assert root_line == pytest.approx([omega_exact, omega_exact], rel=1e-12)
-    _assert_png(out / "spectrum.png")
+    assert_png(out / "spectrum.png")
 
 
 def test_buckling_plot_is_the_summarys_levels_and_pressures(tmp_path, monkeypatch):
@@ -115,7 +106,7 @@ def test_buckling_plot_is_the_summarys_levels_and_pressures(tmp_path, monkeypatc
     assert vertical["3D"] == pytest.approx([p_cr] * 2, rel=1e-12)
     assert pressures[-2] < p_cr < pressures[-1]
     assert p_cr == pytest.approx(pressures[-2] + (pressures[-1] - pressures[-2]) * omega2[-2] / (omega2[-2] - omega2[-1]), rel=1e-12)
-    _assert_png(tmp_path / "out" / "buckling.png")
+    assert_png(tmp_path / "out" / "buckling.png")
 
 
 #: P2 displacement on straight (order-1) cells: XDMF keeps vertex values only, so the fields also go to VTK.

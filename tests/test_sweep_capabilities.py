@@ -16,7 +16,7 @@ import tomllib
 import pytest
 from mpi4py import MPI
 
-from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, command, wait_for_checkpoint
+from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, assert_png, command, wait_for_checkpoint
 from workbench.core.sweep import load_sweep, read_csv, run_sweep
 
 #: A coarse inflation a case: h = 0.12 R_I, one load step, p/mu = 0.001 (about 3 s each).
@@ -41,15 +41,6 @@ def _captured_lines(monkeypatch, module) -> list[dict]:
 
     monkeypatch.setattr(module, "_save", record)
     return seen
-
-
-def _assert_png(path) -> None:
-    """A real PNG image of a plot's size, not an empty or truncated file."""
-    import matplotlib.image
-
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    height, width, _ = matplotlib.image.imread(path).shape
-    assert height > 200 and width > 300
 
 
 # ---------------------------------------------------------------- the [plot] table
@@ -116,7 +107,7 @@ def test_the_sweep_plot_draws_the_csv_columns_against_the_swept_key(tmp_path, mo
     (_, _, three_d), (_, _, one_d) = figure["lines"]
     assert three_d == pytest.approx(one_d, rel=2e-3)  # the two curves are the same physics
     assert three_d[1] > 1.9 * three_d[0]  # and the load doubled
-    _assert_png(out / "curve.png")
+    assert_png(out / "curve.png")
     assert json.loads((out / "sweep.json").read_text())["files"] == ["sweep.csv", "curve.png"]
 
 
@@ -274,7 +265,7 @@ def test_the_shear_modulus_trend_scales_as_the_thesis_says(tmp_path, monkeypatch
         assert xs == pytest.approx([20.0, 40.0], rel=1e-12)
         assert ys == pytest.approx([row[column] * row["time_scale_s"] * 1e9 for row in group], rel=1e-11)
         assert ys[1] / ys[0] == pytest.approx(1 / math.sqrt(2), rel=1e-9), label
-    _assert_png(out / "trend_shear_modulus.png")
+    assert_png(out / "trend_shear_modulus.png")
 
 
 # ---------------------------------------------------------------- the SLURM job script
