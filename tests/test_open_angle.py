@@ -98,11 +98,12 @@ def test_support_reaction_balances_the_rim_tension(tmp_path):
     """The support patch's reaction equals minus the rim tension's resultant; at a small load the closed form holds.
 
     At tau_thth = 1e-4 mu the deformed rim differs from the reference one by
-    O(1e-4), so the reaction must match -pi t (Y_O^2 - 1) sin^2 Theta_op to 1e-3.
+    O(1e-4), so the reaction must match -pi t (Y_O^2 - 1) sin^2 Theta_op to O(1e-4): measured 5.2e-5,
+    asserted 5e-4.
     """
     summary = run_in_process(tmp_path, COARSE + ["load.rim_traction=2000.0"], TRACTION)
     assert summary["converged"] is True
-    assert summary["error"]["support_reaction"] < 1e-3
+    assert summary["error"]["support_reaction"] < 5e-4, summary["error"]
     assert summary["results"]["support_reaction"] > 0  # the support pushes the shell up against the rim's pull
     assert summary["results"]["rim_angle_change"] > 0  # the pulled rim opens toward the south pole
 
@@ -115,15 +116,18 @@ def test_linearised_equations_on_the_small_load_solution(tmp_path):
     (linear elasticity, validated on exact solutions in test_open_linear.py)
     hold to about 1 % of their terms, so the sampling is sound; (3.89), which
     assumes theta = theta(Theta), misses the g_Y terms of weight (2 beta + 1) Y^2
-    and is off by most of its scale (measured 0.86 at h = 0.08 R_I).
+    and is off by most of its scale (measured 0.86 at h = 0.08 R_I). Measured here: 4.6e-3 (radial) and
+    6.4e-4 (angular), asserted 2 % and 5e-3; (3.105) 9.5e-3, asserted 5 %.
     """
     summary = run_in_process(tmp_path, COARSE + ["load.rim_traction=2000.0"], TRACTION)
     check = summary["results"]["linearised"]
     assert check["radial_equation_unconstrained"] < 0.02
-    assert check["angular_equation_unconstrained"] < 0.01
+    assert check["angular_equation_unconstrained"] < 5e-3, check
     assert check["radial_equation_3_89"] > 0.3
     assert check["angular_equation_3_105"] < 0.05
-    assert 0.02 < check["g_through_thickness"] < 0.2
+    # Regression value, measured on this mesh (h = 0.1 R_I, 3 steps): g varies through the thickness, which (3.89)
+    # drops; the independent check is that the unconstrained equations hold and (3.89) does not (above).
+    assert check["g_through_thickness"] == pytest.approx(0.0625, rel=2e-2)
 
 
 @pytest.mark.mpi
@@ -159,12 +163,15 @@ def test_rim_displacement_control_reaction_does_the_strain_work(tmp_path):
     reaction, sum over rim nodes of r_i . dx_i/d(angle), integrated along the
     load path (trapezoid over 8 steps, error O(1/steps^2)): a wrong sign or
     component of the reaction, or a rim moved by a different angle than
-    reported, breaks the balance. Measured 9e-4 (3.8e-3 with 4 steps).
+    reported, breaks the balance. Measured 9.4e-4 (3.8e-3 with 4 steps): the trapezoid's O(1/steps^2), so
+    2e-3 is asserted, below the 4-step value.
     """
     displacement = REPO / "runs" / "open_angle_displacement.toml"
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1e-7", "study.load_steps=8"], displacement)
     assert summary["converged"] is True
     results = summary["results"]
     assert results["rim_angle_change"] == pytest.approx(0.05, rel=1e-6)
-    assert 0.004 < results["rim_hoop_reaction"] < 0.01  # measured 0.00635 mu: tension holds the closed rim
+    assert results["rim_hoop_reaction"] > 0  # tension holds the closed rim
+    # Regression value, measured on this mesh (h = 0.1 R_I, 8 steps); the independent check is the energy balance.
+    assert results["rim_hoop_reaction"] == pytest.approx(0.006348, rel=1e-3)
     assert summary["error"]["energy_balance"] < 2e-3
