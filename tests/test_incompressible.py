@@ -113,18 +113,20 @@ def _run(tmp_path, scene: str, nu: float, *sets: str) -> tuple[dict, object]:
 @pytest.mark.hard
 @pytest.mark.parametrize("nu", NUS)
 def test_incompressible_inflation(tmp_path, nu):
-    """Inflation to p = 0.01 mu changing only nu: the 1D radial solution to 0.1 % (1 % is the hard case's requirement) and, from
-    nu = 0.499, the incompressible closed form to 1 %; finite outputs, fields included."""
+    """Inflation to p = 0.01 mu changing only nu: the 1D radial solution to 1e-4 (1 % is the hard case's requirement;
+    measured 1.0e-5 at nu = 0.49, 3.0e-6 at 0.499 and 0.4999) and, from nu = 0.499, the incompressible closed form to
+    1/beta (the compressible answer's own distance from it, measured 0.69/beta inner and 0.72/beta outer); finite
+    outputs, fields included."""
     summary, out = _run(tmp_path, "incompressible_inflation.toml", nu, "output.plots=false")
     assert summary["converged"]
     assert summary["formulation"] == ("mixed" if nu >= 0.495 else "displacement")
     results = summary["results"]
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
-        assert summary["error"]["radial_1d"][key] < 1e-3, (key, summary["error"])
-    if nu >= 0.499:  # the compressible answer is within 0.28/beta of the incompressible one (2.8 % at nu = 0.49)
+        assert summary["error"]["radial_1d"][key] < 1e-4, (key, summary["error"])
+    if nu >= 0.499:  # the compressible answer is about 0.7/beta above the incompressible one
         inner, outer = incompressible.inflation(0.01, RATIO)
-        assert results["inner_radial_displacement"] == pytest.approx(inner, rel=0.01)
-        assert results["outer_radial_displacement"] == pytest.approx(outer, rel=0.01)
+        assert results["inner_radial_displacement"] == pytest.approx(inner, rel=1 / _beta(nu))
+        assert results["outer_radial_displacement"] == pytest.approx(outer, rel=1 / _beta(nu))
     assert assert_finite_outputs(out) >= 3
 
 
