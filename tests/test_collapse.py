@@ -18,13 +18,15 @@ def test_small_load_collapse_time_is_the_linear_one(tmp_path, nu, outer_ratio):
     Two (nu, R_O/R_I) pairs, so a wrong wave speed, a wrong beta or a wrong
     mass scaling shows. For the thick shell the first crossing also carries
     thickness modes that pi/(2 omega_1) ignores (0.15 %, see the 1D reference).
+    Measured from the linear time 2.9e-4 and 1.7e-4 (asserted 3e-3), from the
+    1D one 7.5e-4 and 1.4e-3 (the step's error at T/100; asserted 5e-3, the acceptance).
     """
     summary = run_in_process(tmp_path, [
         f"material.poisson_ratio={nu}", f"geometry.outer_radius={outer_ratio * 1e-6}",
         "load.inner_pressure=2000.0", "study.load_steps=1", *SHORT,
     ], COLLAPSE)
     assert summary["converged"] is True
-    assert summary["error"]["linear"]["collapse_time"] < 5e-3
+    assert summary["error"]["linear"]["collapse_time"] < 3e-3, summary["error"]
     assert summary["error"]["radial_1d"]["collapse_time"] < 5e-3
 
 
