@@ -13,7 +13,7 @@ SHORT = ["study.end_periods=0.3"]
 
 @pytest.mark.parametrize("nu, outer_ratio", [(0.48, 1.02), (0.3, 1.1)])
 def test_small_load_collapse_time_is_the_linear_one(tmp_path, nu, outer_ratio):
-    """At p = 1e-4 mu the collapse time is pi/(2 omega_1) within 0.5 % (omega_1 the root of det M, 2.154).
+    """At p = 1e-4 mu the collapse time is pi/(2 omega_1) within 0.3 % (omega_1 the root of det M, 2.154).
 
     Two (nu, R_O/R_I) pairs, so a wrong wave speed, a wrong beta or a wrong
     mass scaling shows. For the thick shell the first crossing also carries
