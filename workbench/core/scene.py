@@ -296,8 +296,8 @@ Scene.__doc__ = (
 
 # ---------------------------------------------------------------- domain rules
 
-#: Thinnest shell, (R_O - R_I)/R_I, whose thickness double-precision coordinates in units of R_I still resolve
-#: (their rounding, 2e-16, is then 2e-8 of the thickness).
+#: Thinnest meshed shell, (R_O - R_I)/R_I, whose thickness double-precision coordinates in units of R_I still
+#: resolve (their rounding, 2e-16, is then 2e-8 of the thickness); the reduced models have no mesh.
 MIN_THICKNESS_RATIO = 1e-8
 
 
@@ -310,7 +310,7 @@ def check_scales(values: dict[str, Any], source: str) -> None:
         if not np.isfinite(ratio**3):
             raise error(source, "geometry.outer_radius", f"R_O/R_I = {ratio:.3g}: its cube (in the volumes and the "
                         "references) overflows double precision; this is no shell")
-        if ratio - 1.0 < MIN_THICKNESS_RATIO:
+        if ratio - 1.0 < MIN_THICKNESS_RATIO and values["material.model"] == "neo-hookean":  # meshed in units of R_I
             raise error(source, "geometry.outer_radius", f"(R_O - R_I)/R_I = {ratio - 1.0:.3g} is below "
                         f"{MIN_THICKNESS_RATIO:g}: coordinates in units of R_I cannot resolve the thickness")
         mu = values.get("material.shear_modulus")
