@@ -62,7 +62,9 @@ def first_failure(output: str) -> str | None:
 
 
 def copy_of_checkout(target: Path) -> Path:
-    """The tracked files of the checkout as they are now (uncommitted edits included), under ``target``."""
+    """A clone of the checkout in ``target`` (the tests read its git commit) with the tracked files as they are
+    now, uncommitted edits included."""
+    subprocess.run(["git", "clone", "-q", "--shared", str(REPO), str(target)], check=True)
     names = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split("\0")
     for name in filter(None, names):
         source = REPO / name
@@ -106,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| mutation | caught by | seconds |\n|---|---|---|", flush=True)
     missed = 0
     with tempfile.TemporaryDirectory(prefix="mutation-check-") as tmp:
-        root = copy_of_checkout(Path(tmp))
+        root = copy_of_checkout(Path(tmp) / "checkout")
         if not args.no_control:
             failing = fast_tier(root, args.pytest_args.split())
             if failing:  # a failure without a mutation would be reported as a catch
