@@ -71,6 +71,8 @@ def copy_of_checkout(target: Path) -> Path:
         if source.is_file():
             (target / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, target / name)
+    if (REPO / ".venv").is_dir():  # the tests that run .venv/bin/workbench (which imports the copy: PYTHONPATH)
+        (target / ".venv").symlink_to(REPO / ".venv")
     return target
 
 
