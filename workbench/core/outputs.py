@@ -36,7 +36,7 @@ from workbench.fem import compat
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
 
-#: The file that marks a directory as a workbench result (it names the scene and the date).
+#: The file that marks a directory as a workbench result (it holds the date the directory was claimed).
 MARKER = ".workbench-result"
 
 

@@ -214,7 +214,7 @@ def xdmf_stores_fields(function) -> bool:
         return True
     dofmap = mesh.geometry.dofmap
     cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
-    nodes = np.array([dofmap.links(c) for c in cells]).reshape(len(cells), -1)
+    nodes = dofmap.array.reshape(len(dofmap.offsets) - 1, -1)[cells]  # one cell type: equal-length rows
     try:
         function.eval(mesh.geometry.x[nodes.ravel()], np.repeat(cells, nodes.shape[1]))
         fine = True
