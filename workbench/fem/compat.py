@@ -116,13 +116,34 @@ def create_matrix(form) -> PETSc.Mat:
 
 
 def assemble_residual(b: PETSc.Vec, residual, jacobian, bcs, x: PETSc.Vec) -> None:
-    """b = residual(x) with homogeneous Dirichlet rows (Newton convention)."""
+    """b = residual(x) with homogeneous Dirichlet rows (Newton convention).
+
+    The lifting b -= J (g - x) on the Dirichlet columns is skipped where it is zero, x already holding
+    every prescribed value: a cell-by-cell assembly of the Jacobian's action that would add nothing."""
     with b.localForm() as b_local:
         b_local.set(0.0)
     dolfinx.fem.petsc.assemble_vector(b, residual)
-    dolfinx.fem.petsc.apply_lifting(b, [jacobian], bcs=[bcs], x0=[x], scale=-1.0)
+    if not _holds_dirichlet_values(x, bcs):
+        dolfinx.fem.petsc.apply_lifting(b, [jacobian], bcs=[bcs], x0=[x], scale=-1.0)
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     dolfinx.fem.petsc.set_bc(b, bcs, x, -1.0)
+
+
+def _holds_dirichlet_values(x: PETSc.Vec, bcs) -> bool:
+    """Whether x equals every condition's value at its owned dofs on all ranks (collective). Only constant
+    values are compared: a condition with a Function value counts as not held."""
+    held = True
+    values = x.array_r
+    for bc in bcs:
+        g = bc.value
+        if not isinstance(g, dolfinx.cpp.fem.Constant_float64) or np.size(g.value) != 1:
+            held = False
+            break
+        dofs, owned = bc.dof_indices()
+        if np.any(values[dofs[:owned]] != float(g.value)):
+            held = False
+            break
+    return bool(x.comm.tompi4py().allreduce(held, op=MPI.LAND))
 
 
 def assemble_vector(form) -> PETSc.Vec:
