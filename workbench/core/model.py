@@ -138,6 +138,7 @@ class TimeStepping:
     tolerance: float | None  # local error tolerance of TSAdapt (collapse only)
     rho_inf: float  # generalised-alpha spectral radius at infinite frequency
     refactor_every: int  # Newton iterations per Jacobian (modified Newton)
+    step_tolerance: float  # Newton stops at a correction below this fraction of the displacement (0: off)
 
 
 @dataclass(frozen=True)
@@ -242,7 +243,7 @@ def _time_stepping(scene: Scene) -> TimeStepping | None:
     return TimeStepping(end_time=st.end_time / tau if st.end_time else None, end_periods=st.end_periods,
                         time_step=st.time_step / tau if st.time_step else None, steps_per_period=st.steps_per_period,
                         adaptive=st.time_adapt == "basic", tolerance=st.time_tolerance, rho_inf=st.rho_inf,
-                        refactor_every=st.refactor_every)
+                        refactor_every=st.refactor_every, step_tolerance=st.newton_step_tolerance)
 
 
 def _eigen(scene: Scene) -> Eigen | None:

@@ -67,6 +67,7 @@ def dynamics_settings(numerics: Numerics, dt: float, end: float) -> DynamicsSett
         adaptive=time.adaptive,
         tolerance=time.tolerance,
         refactor_every=time.refactor_every,
+        step_tolerance=time.step_tolerance,
         newton=newton_settings(numerics),
     )
 
@@ -169,9 +170,10 @@ class ShellProblem:
             log_step(log, step)
             on_step(step)
 
-        self.steps = step_load(self.solver, self.set_load, steps=self.load_steps, max_cutbacks=self.max_cutbacks,
-                               on_step=report, describe=self.describe,
-                               hint=hint or (OPEN_SHELL_HINT if self.rim is not None else ""))
+        with self.timings.phase("load"):
+            self.steps = step_load(self.solver, self.set_load, steps=self.load_steps, max_cutbacks=self.max_cutbacks,
+                                   on_step=report, describe=self.describe,
+                                   hint=hint or (OPEN_SHELL_HINT if self.rim is not None else ""))
         return self.steps
 
 

@@ -16,7 +16,19 @@ the first step's is TS's own estimate, rebuilt from the velocities of its
 two half steps, later ones follow from the generalised-alpha update. On a
 restart the half steps are given the residual u_tt = a_saved / 2 (with the
 physical Jacobian), whose backward difference is exactly a_saved: the
-resumed steps then repeat the uninterrupted ones to round-off.
+resumed steps then repeat the uninterrupted ones to round-off when Newton is
+solved to round-off (``step_tolerance`` 0), and to that tolerance otherwise
+(the resumed run's Jacobians are built at other iterates).
+
+Each step's Newton solve stops once the error estimated from the residual's
+contraction, rho / (1 - rho) |du| with rho = |F_k| / |F_k-1|, is below
+``step_tolerance`` of the displacement |u| (the test of implicit Runge-Kutta
+codes, Hairer & Wanner IV.8): the integrator's own error per step is orders of
+magnitude larger, and iterations past it change no reported digit (the study
+is in benchmarks/collapse.py). It starts from TS's own guess, u at the start
+of the step: extrapolations from u_t and u_tt start further away, since the
+unresolved thickness modes carry large, rapidly turning velocities and
+accelerations.
 
 Factorisation reuse: with a fixed step the effective Jacobian K(u) + a_shift M
 is dominated by a_shift M and changes little, so the Jacobian and its LU
@@ -61,6 +73,7 @@ class DynamicsSettings:
     adaptive: bool = False
     tolerance: float = 1e-4  # adaptive only: TSAdapt's local error tolerance, relative to the initial displacement
     refactor_every: int = 0  # 0: refactorise at every Jacobian; N: reuse one LU for N Jacobians
+    step_tolerance: float = 0.0  # Newton stops at an estimated error below this fraction of |u| (0: rtol, atol)
     newton: NewtonSettings = field(default_factory=NewtonSettings)
 
     @property
@@ -161,6 +174,7 @@ class Elastodynamics:
         self._b = compat.create_vector(self._residual)
         self._A = compat.create_matrix(self._jacobian)
         self._start_acceleration = None  # set while a resumed run's start-up half steps are solved
+        self._previous_f_norm = 0.0  # the residual norm of the last Newton iteration
         self._phases = None  # StartupPhases of a tracked first step
         self._half_velocities = {}  # the velocities of TS's start-up half steps of a fresh tracked run
         self.acceleration_state = None  # u_tt of the last step, when tracked
@@ -191,6 +205,8 @@ class Elastodynamics:
         ts.setMaxSNESFailures(1 if not s.adaptive else 10)
         snes = ts.getSNES()
         snes.setTolerances(rtol=s.newton.rtol, atol=s.newton.atol, stol=0.0, max_it=s.newton.max_iterations)
+        if s.step_tolerance > 0:
+            snes.setConvergenceTest(self._converged)
         ts.setFromOptions()
         ksp = snes.getKSP()
         if self.coupling:
@@ -198,6 +214,25 @@ class Elastodynamics:
         else:
             s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs)
         return ts
+
+    def _converged(self, snes, iteration: int, norms: tuple[float, float, float]) -> int:
+        """SNES convergence test: the error estimate rho / (1 - rho) |du| against step_tolerance |u|, rho the
+        residual's contraction in the last iteration."""
+        reasons = PETSc.SNES.ConvergedReason
+        x_norm, step_norm, f_norm = norms
+        previous, self._previous_f_norm = self._previous_f_norm, f_norm
+        if not np.isfinite(f_norm):
+            return reasons.DIVERGED_FNORM_NAN
+        if f_norm < self.settings.newton.atol:
+            return reasons.CONVERGED_FNORM_ABS
+        if iteration == 0:
+            return reasons.ITERATING
+        rate = f_norm / previous
+        if rate < 1 and rate / (1 - rate) * step_norm <= self.settings.step_tolerance * x_norm:
+            return reasons.CONVERGED_SNORM_RELATIVE
+        if iteration >= self.settings.newton.max_iterations:
+            return reasons.DIVERGED_MAX_IT
+        return reasons.ITERATING
 
     def _sync(self, U: PETSc.Vec, V: PETSc.Vec, A: PETSc.Vec) -> None:
         for vec, function in ((U, self.u), (V, self.velocity), (A, self.acceleration)):
