@@ -15,6 +15,7 @@ from workbench.core.outputs import SOURCE_ROOT, RunOutput, provenance
 from workbench.core.presets import run_accuracy
 from workbench.core.reference_check import reference_check, warning
 from workbench.core.scene import Scene
+from workbench.core.timing import complete, describe, largest_over_ranks
 from workbench.studies.base import Study
 
 #: The workbench's checkout: a Ctrl-C is located in its own code, not in a library's.
@@ -84,7 +85,9 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
                "cost_estimate": cost.as_dict()}
     collective = True  # False once a Ctrl-C came outside a checkpointing loop
     try:
+        study_start = time.perf_counter()
         summary.update(study.run(scene, out))
+        summary["timing"] = complete(summary.get("timing", {}), time.perf_counter() - study_start)
         status = 0
         check = reference_check(scene, summary.get("error"))
         if check is not None:
@@ -110,6 +113,7 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
                 f"cost {accuracy['wall_time_s']:.1f} s, {accuracy['dofs']} dofs")
     out.write_json("summary.json", summary)  # the answer is on disk before any optional output is attempted
     if status == 0:
+        outputs_start = time.perf_counter()
         try:
             files, warnings = out.write_deferred()
         except KeyboardInterrupt as stop:
@@ -120,6 +124,11 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
             status, collective = INTERRUPTED_STATUS[signum], False
         summary["files"] = summary.get("files", []) + files
         summary["warnings"] = warnings
+        summary["timing"]["outputs"] = time.perf_counter() - outputs_start
+        summary["timing"]["total"] = time.perf_counter() - start
+        if collective:
+            summary["timing"] = largest_over_ranks(summary["timing"], comm)
+        out.log(describe(summary["timing"]))
         summary["wall_time_s"] = _wall_time(start, comm, collective)
         out.write_json("summary.json", summary)
     out.log(f"done in {summary['wall_time_s']:.1f} s; summary in {out.path('summary.json')}")

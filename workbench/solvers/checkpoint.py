@@ -304,9 +304,9 @@ class Checkpointing:
     def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None, snapshots) -> int:
         """Run the time loop under these checkpoints; the field series (``snapshots``, a
         workbench.post.recorders.Snapshots) gets the last state and is closed however the loop ends. Returns the
-        step count."""
+        step count. Its time is the phase "steps" of the run's timings."""
         try:
-            with self:
+            with self, dynamics.timings.phase("steps"):
                 steps = dynamics.run(on_step, hint, resume=resume, track=self.enabled)
         except BaseException:
             snapshots.close()

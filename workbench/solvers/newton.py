@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import basix
@@ -148,7 +149,10 @@ class SolveReport:
 
 @dataclass
 class Timings:
-    """Accumulated wall time (s) of the phases of a study, on this rank."""
+    """Accumulated wall time (s) of the phases of a study, on this rank.
+
+    ``phases`` holds the named parts of the run (``phase``): their wall seconds and, within them, the
+    seconds of assembly and of the solver (factorisations, triangular solves, SNES and TS)."""
 
     compile: float = 0.0
     assemble_residual: float = 0.0
@@ -156,9 +160,27 @@ class Timings:
     solve: float = 0.0
     residual_evaluations: int = 0
     jacobian_evaluations: int = 0
+    phases: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return dict(self.__dict__)
+        return {key: value for key, value in self.__dict__.items() if key != "phases"}
+
+    @contextmanager
+    def phase(self, name: str):
+        """Time the block as the phase ``name`` (seconds add up over repeated blocks of one name)."""
+        start, assembly, solve = time.perf_counter(), self.assemble_residual + self.assemble_jacobian, self.solve
+        try:
+            yield
+        finally:
+            entry = self.phases.setdefault(name, {"wall": 0.0, "assembly": 0.0, "solve": 0.0})
+            entry["wall"] += time.perf_counter() - start
+            entry["assembly"] += self.assemble_residual + self.assemble_jacobian - assembly
+            entry["solve"] += self.solve - solve
+
+    def add_phase(self, name: str, seconds: float) -> None:
+        """A phase timed by its caller (no assembly or solver of its own)."""
+        entry = self.phases.setdefault(name, {"wall": 0.0})
+        entry["wall"] += seconds
 
 
 class NewtonSolver:

@@ -53,7 +53,8 @@ class Study:
 
 def study_summary(problem, results: dict, reference: dict, error: dict, files: list[str],
                   terms: tuple | None = None, **seconds: float) -> dict:
-    """The part of summary.json every converged study writes; ``seconds`` adds study-specific timings.
+    """The part of summary.json every converged study writes; ``seconds`` adds study-specific timings
+    (each a phase of ``timing`` too).
 
     ``terms``, the form terms the study built, are listed by name under ``terms_built``."""
     return {
@@ -66,5 +67,7 @@ def study_summary(problem, results: dict, reference: dict, error: dict, files: l
         "reference": reference,
         "error": error,
         "timings_s": {"mesh": problem.mesh_seconds, **problem.timings.as_dict(), **seconds},
+        "timing": {"mesh": problem.mesh_seconds, "forms": problem.timings.compile, **problem.timings.phases,
+                   **{name: {"wall": value} for name, value in seconds.items()}},
         "files": files,
     }

@@ -18,6 +18,7 @@ root (references/bubble.py; its imaginary part is the decay rate).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -119,6 +120,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * tau * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {tau:.4g} s)")
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
+    reference_start = time.perf_counter()
     motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=reference_end)
     if motion:
         reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
@@ -128,7 +130,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
 
+    reference_seconds = time.perf_counter() - reference_start
     problem = build(model, out.comm, log)
+    problem.timings.add_phase("reference", reference_seconds)
     checkpoints = Checkpointing(out, problem.disc.V, scene)
 
     def inflate() -> None:
@@ -168,6 +172,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
                                       "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
+    post_start = time.perf_counter()
 
     t = history.column("time")
     energy = history.column("total_energy")
@@ -222,6 +227,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         out.defer("plots", lambda: plots.collapse_plots(out.directory, model, history, motion, linear,
                                                         radial.linear_inflation(p_hat, ratio, nu)))
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
+    problem.timings.add_phase("post_processing", time.perf_counter() - post_start)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
 
 
