@@ -119,6 +119,8 @@ def mesh_model(comm: MPI.Comm, build, outer_ratio: float, sector: str, h: float,
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
         gmsh.model.mesh.generate(3)
         gmsh.model.mesh.setOrder(geometric_order)
+        if sector == "full" and geometric_order > 1:
+            _unfold_curved_cells()
 
     return distribute(comm, build_and_mesh, lambda: _report(outer_ratio, h, geometric_order, sector), sector, outer_ratio)
 
@@ -156,8 +158,10 @@ def distribute(comm: MPI.Comm, build, describe, sector: str, outer_ratio: float)
 def check_closed_faces(shell: ShellMesh) -> None:
     """Refuse a full-shell mesh whose inner or outer face does not close: int N ds must vanish on a closed face.
 
-    Measured: gmsh's full shell at h = 0.15 R_I (R_O/R_I = 1.02) gives |int N ds| = 0.013 on the inner face,
-    and a follower pressure on it pushes the shell sideways by 5.5e-3 R_I, a wrong answer without an error."""
+    Measured with the former mirrored construction (see _build_occ_shell) at h = 0.15 R_I (R_O/R_I = 1.02):
+    |int N ds| = 0.013 on the inner face, and a follower pressure on it pushed the shell sideways by 5.5e-3 R_I,
+    a wrong answer without an error. Folded curved cells do the same (see _unfold_curved_cells); the faces of
+    today's construction close to 3e-15 of their area."""
     ds = ufl.Measure("ds", domain=shell.mesh, subdomain_data=shell.facet_tags)
     normal = ufl.FacetNormal(shell.mesh)
     for name in ("inner", "outer"):
@@ -168,23 +172,82 @@ def check_closed_faces(shell: ShellMesh) -> None:
             raise StudyFailure(
                 f"the full-shell mesh's {name} face does not close: its normals integrate to {net:.3g} (0 on a closed "
                 f"face, area {area:.4g}), so a pressure on it would push the shell sideways (min cell quality "
-                f"{shell.report.min_quality:.3g}); change geometry.mesh_size slightly (now {shell.report.mesh_size:.4g} R_I)")
+                f"{shell.report.min_quality:.3g}, {shell.report.mesh_size:.4g} R_I); a smaller geometry.mesh_size "
+                "curves the cells less")
 
 
 def _build_occ_shell(outer_ratio: float, sector: str) -> None:
+    """The sector's OCC model: the octant x, y, z >= 0, or the full shell as that octant and seven rigid
+    rotations of it, fragmented into eight conforming volumes.
+
+    Rotations, not mirror images: ``occ.symmetrize`` is a general transform, which turns the spheres, planes,
+    circles and lines into B-splines and trimmed curves. Gmsh meshes a curve that is not a straight line with
+    at least Mesh.MinimumCurveNodes = 3 nodes, so each of the three mirrored radial edges (on the negative
+    axes, R_O - R_I long) got a node in mid-thickness; the flat tetrahedra around it folded over once curved,
+    and the inner face's normals integrated to 0.013 (h = 0.15 R_I, R_O/R_I = 1.02) instead of 0.
+
+    The full shell's points get the octant's size: gmsh gives a point without one a tenth of the model's
+    bounding-box diagonal, which caps the element size (at 0.177 R_I for R_O/R_I = 1.02) and is twice as
+    large for the whole sphere; so at every mesh size the full shell is as fine as eight octants.
+    """
     occ = gmsh.model.occ
     quarter = math.pi / 2
     outer = occ.addSphere(0, 0, 0, outer_ratio, angle1=0, angle2=quarter, angle3=quarter)
     inner = occ.addSphere(0, 0, 0, 1.0, angle1=0, angle2=quarter, angle3=quarter)
     octant, _ = occ.cut([(3, outer)], [(3, inner)])
-    pieces = list(octant)
     if sector == "full":
-        for plane in ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0)):
-            mirrored = occ.copy(pieces)
-            occ.symmetrize(mirrored, *plane)
-            pieces += mirrored
-        pieces, _ = occ.fragment(pieces[:1], pieces[1:])
+        occ.synchronize()
+        box = gmsh.model.getBoundingBox(-1, -1)
+        point_size = math.dist(box[:3], box[3:]) / 10
+        pieces = list(octant)
+        for turns in (1, 2, 3):  # about z: the four octants with z >= 0
+            turned = occ.copy(octant)
+            occ.rotate(turned, 0, 0, 0, 0, 0, 1, turns * quarter)
+            pieces += turned
+        lower = occ.copy(pieces)  # half a turn about x: (x, y, z) -> (x, -y, -z), the four with z <= 0
+        occ.rotate(lower, 0, 0, 0, 1, 0, 0, math.pi)
+        occ.fragment(pieces[:1], pieces[1:] + lower)
     occ.synchronize()
+    if sector == "full":
+        gmsh.model.mesh.setSize(gmsh.model.getEntities(0), point_size)
+
+
+#: Where a curved tetrahedron's Jacobian is sampled for folds (gmsh's reference coordinates): its four vertices,
+#: six mid-edge nodes, centroid, and a point near each vertex.
+_FOLD_SAMPLES = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.5, 0, 0], [0, 0.5, 0], [0, 0, 0.5], [0.5, 0.5, 0],
+                          [0.5, 0, 0.5], [0, 0.5, 0.5], [0.25, 0.25, 0.25], [0.1, 0.1, 0.1], [0.7, 0.1, 0.1],
+                          [0.1, 0.7, 0.1], [0.1, 0.1, 0.7]], dtype=float)
+
+
+def _folded_cells() -> int:
+    """How many of gmsh's tetrahedra have a Jacobian determinant <= 0 at one of ``_FOLD_SAMPLES``."""
+    folded = 0
+    for cell_type in gmsh.model.mesh.getElementTypes(3):
+        _, det, _ = gmsh.model.mesh.getJacobians(cell_type, _FOLD_SAMPLES.ravel())
+        folded += int(np.count_nonzero(det.reshape(-1, len(_FOLD_SAMPLES)).min(axis=1) <= 0))
+    return folded
+
+
+def _unfold_curved_cells() -> None:
+    """Curve the cells again where curving them (setOrder) folded some: gmsh's elastic analogy, which keeps the
+    nodes of the faces on their spheres and moves the interior high-order nodes; then, if a fold is left,
+    gmsh's high-order optimizer. A mesh without folds is left as it is.
+
+    A folded cell flips its facet normal, so a face with folded cells need not close. Measured on the full
+    shell, cells folded by curving / left after the elastic analogy: R_O/R_I = 1.02, none at h <= 0.15 R_I,
+    22 / 0 at 0.18-0.7 R_I (one mesh: the size is capped), 987 / 0 at 1.0 R_I; R_O/R_I = 1.01, 1369 / 0 at
+    0.15 R_I (where the optimizer alone took 115 s); R_O/R_I = 1.05, 1.1, 1.5 and 3, none from 0.1 R_I to
+    R_O. Cells fold where they are 10-50 thicknesses wide and their curved faces bow by a good part of the
+    thickness.
+    """
+    if not _folded_cells():
+        return
+    gmsh.model.mesh.optimize("HighOrderElastic")
+    if _folded_cells():
+        try:
+            gmsh.model.mesh.optimize("HighOrder")
+        except Exception:  # gmsh raises a bare Exception when it cannot reach its target; check_closed_faces judges the result
+            pass
 
 
 def name_groups(outer_ratio: float, planes: str = "xyz", other: str | None = None) -> None:
