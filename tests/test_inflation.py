@@ -153,11 +153,21 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
         assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
 
 
-def test_full_shell_mesh_whose_face_does_not_close_is_refused(tmp_path):
-    """gmsh's full shell at h = 0.15 R_I has an inner face whose normals integrate to 0.013, not 0.
+def test_full_shell_at_a_coarse_mesh_gives_the_octant_answer(tmp_path):
+    """The full shell at h = 0.15 R_I, whose mesh once did not close (inner normals integrating to 0.013), now
+    gives the octant's inflation at the same mesh size.
 
-    A follower pressure on it pushed the shell sideways by 5.5e-3 R_I and the run reported a wrong answer
-    without an error; the mesh is now refused before any solve, with the remedy."""
-    summary = run_in_process(tmp_path, ["geometry.sector=full", "geometry.mesh_size=1.5e-7"])
-    assert summary["converged"] is False and "results" not in summary
-    assert "inner face does not close" in summary["failure"] and "geometry.mesh_size" in summary["failure"]
+    An unclosed face under the follower pressure pushed the shell sideways by 5.5e-3 R_I: the spread of the
+    inner radius (measured 1.7e-5 now, the octant's 1.6e-5) is asserted below 1e-4. The inner displacement
+    equals the octant's to 1.7e-5 relative (asserted 2e-4) and the 1D solution's to 1.2e-4 (asserted 1e-3).
+    The mesh itself is tested in tests/test_full_shell_mesh.py."""
+    full, octant = tmp_path / "full", tmp_path / "octant"
+    full.mkdir(), octant.mkdir()
+    summary = run_in_process(full, ["geometry.sector=full", "geometry.mesh_size=1.5e-7"])
+    same_mesh = run_in_process(octant, ["geometry.mesh_size=1.5e-7"])
+    assert summary["converged"] is True
+    results = summary["results"]
+    assert results["inner_spread"] < 1e-4
+    assert results["inner_radial_displacement"] == pytest.approx(same_mesh["results"]["inner_radial_displacement"],
+                                                                 rel=2e-4)
+    assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-3
