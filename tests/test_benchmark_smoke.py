@@ -20,6 +20,7 @@ CASES = [  # script, extra arguments, the tables it writes
     pytest.param("inflation", [], ["inflation"], id="inflation"),
     pytest.param("baseline", [], ["baseline"], id="baseline"),
     pytest.param("collapse", [], ["collapse"], id="collapse"),
+    pytest.param("headline", [], ["headline"], id="headline"),
     pytest.param("volume_control", [], ["volume_control"], id="volume_control"),
     pytest.param("incompressible", [], ["incompressible"], id="incompressible"),
     pytest.param("scaling", [], ["scaling"], marks=pytest.mark.mpi, id="scaling"),
