@@ -22,6 +22,7 @@ have a small negative curvature of their own and are left out: torsional n = 1).
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -141,12 +142,14 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
         shift *= 4.0
     K.axpy(shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     pairs = solve_eigenproblem(K, M, 1e-3 * scale, CHECK_MODES, symmetric=False)
+    start = time.perf_counter()
     classifier = ModeClassifier(disc, rigid_omega=0.0)
     modes = []
     for pair in pairs:
         shape = classifier.classify(pair.vector, 1.0)
         modes.append({"omega_squared": pair.omega_squared - shift, "kind": shape.kind, "degree": shape.degree,
                       "radial_participation": shape.radial_participation})
+    classify_seconds = time.perf_counter() - start
     saved.copy(disc.u.vector)
     compat.scatter_forward(disc.u)
     deforming = [m for m in modes if m["degree"] != 1]
@@ -154,7 +157,8 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     unstable = lowest["degree"] != 1 and lowest["omega_squared"] < 0
     log(f"modal check at the most compressed state: {negative} eigenvalue(s) of the elastic tangent below zero "
         f"(inertia); lowest deforming mode omega^2 = {lowest['omega_squared']:.5g} ({lowest['kind']} n = "
-        f"{lowest['degree']}): {'UNSTABLE' if unstable else 'stable'}")
+        f"{lowest['degree']}): {'UNSTABLE' if unstable else 'stable'}; {len(modes)} modes classified in "
+        f"{classify_seconds:.2g} s")
     return {"negative_eigenvalues": negative, "unstable": unstable, "lowest_omega_squared": lowest["omega_squared"],
             "lowest_kind": lowest["kind"], "lowest_degree": lowest["degree"], "modes": modes}
 
