@@ -23,6 +23,10 @@ import pytest
 DATA = Path(__file__).resolve().parent / "data" / "headline_before_restructure.json"
 SECTIONS = ("results", "reference", "error")
 SCENES = ("inflation", "collapse", "modes", "lc_shell", "open_angle_equilibrated", "bubble_in_liquid")
+#: Each time step's Newton solve stops at an estimated error of study.newton_step_tolerance (default 1e-9) of |u|,
+#: which moves the collapse's numbers by about 2e-7 (benchmarks/collapse.py); the values of 19b04f8 were solved to
+#: round-off, so the collapse is run that way here: the comparison stays one of round-off.
+ROUND_OFF_SOLVE = {"collapse": ["study.newton_step_tolerance=0"]}
 RELATIVE = 1e-9
 ABSOLUTE = 1e-15  # below this, a difference is round-off of a quantity that is zero
 
@@ -46,12 +50,22 @@ def leaves(summary: dict) -> dict[str, object]:
     return out
 
 
+def round_off_time(key: str, expected: dict[str, object], actual: dict[str, object]) -> bool:
+    """Whether ``key`` is the time of a degree amplitude's min or max where that degree is round-off (its max below
+    ABSOLUTE before and now, as an octant's odd degrees): the time of noise, which any change of round-off moves."""
+    degree, _, leaf = key.rpartition(".")
+    if leaf not in ("time_of_min", "time_of_max") or ".degrees." not in degree:
+        return False
+    return all(isinstance(d.get(f"{degree}.max"), float) and abs(d[f"{degree}.max"]) < ABSOLUTE for d in (expected, actual))
+
+
 def mismatches(expected: dict[str, object], actual: dict[str, object]) -> list[str]:
-    """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero), anything else not equal."""
+    """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero), anything else not equal; the times
+    of round-off amplitudes are not compared."""
     found = [f"{key}: missing" for key in expected if key not in actual]
     found += [f"{key}: new leaf {actual[key]!r}" for key in actual if key not in expected]
     for key, want in expected.items():
-        if key not in actual:
+        if key not in actual or round_off_time(key, expected, actual):
             continue
         got = actual[key]
         numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
@@ -72,7 +86,8 @@ def test_headline_summary_unchanged(tmp_path, name):
     expected = json.loads(DATA.read_text())["scenes"][name]
     out = tmp_path / name
     result = command(["run", str(REPO / "runs" / f"{name}.toml"), "--out", str(out), "--quiet",
-                      "--set", "output.plots=false", "--set", "output.fields=false"])
+                      "--set", "output.plots=false", "--set", "output.fields=false",
+                      *[arg for setting in ROUND_OFF_SOLVE.get(name, []) for arg in ("--set", setting)]])
     assert result.returncode == 0, result.stderr[-2000:]
     actual = leaves(json.loads((out / "summary.json").read_text()))
     problems = mismatches(expected, actual)
