@@ -68,6 +68,7 @@ def run_level(scene_path: Path, overrides: list[str], directory: Path, ranks: in
             raise
     process.returncode = os.waitstatus_to_exitcode(status)
     return {"exit_code": process.returncode, "process_wall_time_s": time.perf_counter() - start,
+            "cpu_time_s": usage.ru_utime + usage.ru_stime,  # the level's processes, mpirun's ranks included
             "peak_memory_mib": usage.ru_maxrss / 1024.0, "load_average": {"start": load, "end": os.getloadavg()}}
 
 
@@ -93,6 +94,7 @@ def measure_level(scene_path: Path, inner_radius: float, family: Family, setting
               "assembly_s": (timings.get("assemble_residual", 0.0) + timings.get("assemble_jacobian", 0.0)) if timings else None,
               "solve_s": (timings.get("solve", 0.0) + timings.get("eigensolve", 0.0)) if timings else None,
               "wall_time_s": summary.get("wall_time_s"), "process_wall_time_s": measured["process_wall_time_s"],
+              "cpu_time_s": measured.get("cpu_time_s"),
               "peak_memory_mib": measured["peak_memory_mib"], "load_average": measured.get("load_average"),
               "summary": summary}
     state = "ok" if record["converged"] else f"FAILED: {record['failure']}"
@@ -172,7 +174,7 @@ def judge(ladder: Ladder, families: list[tuple[Family, list[dict]]]) -> dict:
 
 
 COLUMNS = ("family", "label", "dofs", "elements_through_thickness", "mesh_size", "time_step", "mesh_s", "compile_s",
-           "assembly_s", "solve_s", "wall_time_s", "process_wall_time_s", "peak_memory_mib", "value", "error",
+           "assembly_s", "solve_s", "wall_time_s", "process_wall_time_s", "cpu_time_s", "peak_memory_mib", "value", "error",
            "order", "pareto", "converged", "failure")
 
 
@@ -196,48 +198,56 @@ def markdown_table(study: dict) -> str:
     for name, p in study["presets"].items():
         named[p["label"]] = f"{named[p['label']]}, {name}" if p["label"] in named else name
     lines = ["| family | level | DOFs | elements through thickness | mesh s | compile s | assembly s | solve s "
-             "| wall s | peak MiB | " + study["quantity"] + " | error | order | preset |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| wall s | CPU s | peak MiB | " + study["quantity"] + " | error | order | preset |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in study["levels"]:
         label = f"**{r['label']}**" if r["pareto"] else r["label"]
         if not r["converged"]:
-            lines.append(f"| {r['family']} | {label} | failed: {r['failure']} |" + " |" * 11)
+            lines.append(f"| {r['family']} | {label} | failed: {r['failure']} |" + " |" * 12)
             continue
         lines.append(" | ".join([
             f"| {r['family']}", label, str(r["dofs"]), _cell(r["elements_through_thickness"], ".2f"),
             _cell(r["mesh_s"], ".2f"), _cell(r["compile_s"], ".2f"), _cell(r["assembly_s"], ".2f"),
-            _cell(r["solve_s"], ".2f"), _cell(r["wall_time_s"], ".1f"), _cell(r["peak_memory_mib"], ".0f"),
+            _cell(r["solve_s"], ".2f"), _cell(r["wall_time_s"], ".1f"), _cell(r["cpu_time_s"], ".1f"),
+            _cell(r["peak_memory_mib"], ".0f"),
             _cell(r["value"], ".7g"), _cell(r["error"], ".2e"), _cell(r["order"], ".2f"),
             named.get(r["label"], "") + " |"]))
     return "\n".join(lines) + "\n"
 
 
 def accuracy_plot(study: dict, path: Path) -> None:
-    """Error against wall time, log-log, one curve per family, the Pareto front as a dashed step line."""
+    """Error against cost, log-log, one curve per family, the Pareto front (in wall time) as a dashed line:
+    the cost as the run's wall seconds (left) and as the CPU seconds of its processes (right), which a loaded
+    machine inflates less."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.4), sharey=True)
     done = [r for r in study["levels"] if r["converged"] and r["error"]]
-    for family in dict.fromkeys(r["family"] for r in done):
-        group = [r for r in done if r["family"] == family]
-        ax.loglog([r["wall_time_s"] for r in group], [r["error"] for r in group], "o-", label=family, ms=4)
-    front = sorted((r for r in done if r["pareto"]), key=lambda r: r["wall_time_s"])
-    ax.loglog([r["wall_time_s"] for r in front], [r["error"] for r in front], "s--", color="black", mfc="none",
-              ms=9, lw=0.8, label="Pareto front")
     names: dict[str, list[str]] = {}
     for name, preset in study["presets"].items():
         names.setdefault(preset["label"], []).append(name)
-    for together in names.values():
-        preset = study["presets"][together[0]]
-        ax.annotate(", ".join(together), (preset["wall_time_s"], preset["error"]), textcoords="offset points",
-                    xytext=(6, 6), fontsize=8)
-    ax.set_xlabel("wall time (s)")
+    for ax, key, label in ((axes[0], "wall_time_s", "wall time (s)"), (axes[1], "cpu_time_s", "CPU time of the processes (s)")):
+        timed = [r for r in done if r.get(key)]
+        for family in dict.fromkeys(r["family"] for r in timed):
+            group = [r for r in timed if r["family"] == family]
+            ax.loglog([r[key] for r in group], [r["error"] for r in group], "o-", label=family, ms=4)
+        front = sorted((r for r in timed if r["pareto"]), key=lambda r: r[key])
+        ax.loglog([r[key] for r in front], [r["error"] for r in front], "s--", color="black", mfc="none",
+                  ms=9, lw=0.8, label="Pareto front (wall time)")
+        by_label = {r["label"]: r for r in timed}
+        for together in names.values():
+            level = by_label.get(study["presets"][together[0]]["label"])
+            if level:
+                ax.annotate(", ".join(together), (level[key], level["error"]), textcoords="offset points",
+                            xytext=(6, 6), fontsize=8)
+        ax.set_xlabel(label)
+        ax.grid(True, which="both", lw=0.3)
+    ax = axes[0]
     ax.set_ylabel(f"relative error of the {study['quantity']}")
     ax.set_title(f"{study['scene']}: error against {study['reference']['name']} reference", fontsize=10)
-    ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=7)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=90, bbox_inches="tight")
