@@ -184,7 +184,8 @@ def csv_text(levels: list[dict]) -> str:
     writer = csv.writer(text)
     writer.writerow(COLUMNS)
     for r in levels:
-        writer.writerow(["" if r[k] is None else f"{r[k]:.12g}" if isinstance(r[k], float) else r[k] for k in COLUMNS])
+        values = [r.get(k) for k in COLUMNS]  # a ladder measured before a column existed lacks it
+        writer.writerow(["" if v is None else f"{v:.12g}" if isinstance(v, float) else v for v in values])
     return text.getvalue()
 
 
@@ -208,7 +209,7 @@ def markdown_table(study: dict) -> str:
         lines.append(" | ".join([
             f"| {r['family']}", label, str(r["dofs"]), _cell(r["elements_through_thickness"], ".2f"),
             _cell(r["mesh_s"], ".2f"), _cell(r["compile_s"], ".2f"), _cell(r["assembly_s"], ".2f"),
-            _cell(r["solve_s"], ".2f"), _cell(r["wall_time_s"], ".1f"), _cell(r["cpu_time_s"], ".1f"),
+            _cell(r["solve_s"], ".2f"), _cell(r["wall_time_s"], ".1f"), _cell(r.get("cpu_time_s"), ".1f"),
             _cell(r["peak_memory_mib"], ".0f"),
             _cell(r["value"], ".7g"), _cell(r["error"], ".2e"), _cell(r["order"], ".2f"),
             named.get(r["label"], "") + " |"]))
