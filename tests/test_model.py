@@ -54,7 +54,7 @@ def test_collapse():
     assert n.eigen is None and loads.control is None  # rows of the modes and inflation studies
     t = n.time
     assert (t.end_time, t.end_periods, t.time_step, t.steps_per_period) == (None, 1.5, None, 100)
-    assert t.rho_inf == 0.9 and t.adaptive is False and t.refactor_every == 10
+    assert t.rho_inf == 0.9 and t.adaptive is False and t.refactor_every == 30
 
 
 def test_collapse_times_in_seconds_scale_by_gamma():

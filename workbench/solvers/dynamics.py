@@ -31,11 +31,13 @@ unresolved thickness modes carry large, rapidly turning velocities and
 accelerations.
 
 Factorisation reuse: with a fixed step the effective Jacobian K(u) + a_shift M
-is dominated by a_shift M and changes little, so the Jacobian and its LU
-factorisation are lagged (rebuilt every ``refactor_every`` Newton iterations,
-across steps; PETSc's persistent lagged Jacobian): modified Newton, which
-reaches the same tolerance in a few more iterations, each without an
-assembly or a factorisation.
+is dominated by a_shift M and changes little, so one Jacobian and its LU
+factorisation serve many Newton iterations across steps (modified Newton: a
+few more iterations, each without an assembly or a factorisation). The
+Jacobian callback leaves the matrix untouched, and PETSc then keeps its
+factorisation, until the matrix has served ``refactor_every`` iterations,
+the residual contracts by less than ``REFRESH_RATE`` in an iteration, or the
+shift changes (TS's start-up half steps, then the first step's own solve).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from workbench.core.failures import StudyFailure
 from workbench.fem import compat
 from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
 from workbench.fem.discretisation import Discretisation
-from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings, lag_jacobian
+from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
 from workbench.solvers.prefixes import unique_prefix
 
 TS_REASONS = {getattr(PETSc.TS.ConvergedReason, n): n for n in dir(PETSc.TS.ConvergedReason) if n.isupper()}
@@ -72,7 +74,7 @@ class DynamicsSettings:
     rho_inf: float = 0.9  # spectral radius at infinite frequency of generalised-alpha
     adaptive: bool = False
     tolerance: float = 1e-4  # adaptive only: TSAdapt's local error tolerance, relative to the initial displacement
-    refactor_every: int = 0  # 0: refactorise at every Jacobian; N: reuse one LU for N Jacobians
+    refactor_every: int = 0  # 0 or 1: a Jacobian every Newton iteration; N: one serves at most N iterations
     step_tolerance: float = 0.0  # Newton stops at an estimated error below this fraction of |u| (0: rtol, atol)
     newton: NewtonSettings = field(default_factory=NewtonSettings)
 
@@ -100,6 +102,9 @@ def alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     alpha_f = 1 / (1 + rho_inf)
     return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f, 0.25 * (1 + alpha_m - alpha_f) ** 2
 
+
+#: A reused Jacobian is replaced once the Newton residual contracts by less than this factor in an iteration.
+REFRESH_RATE = 0.5
 
 #: The smallest rho_inf of checkpoints: at 0 the step's stage time is the end of TS's start-up half steps, so the
 #: calls of the two cannot be told apart.
@@ -175,6 +180,9 @@ class Elastodynamics:
         self._A = compat.create_matrix(self._jacobian)
         self._start_acceleration = None  # set while a resumed run's start-up half steps are solved
         self._previous_f_norm = 0.0  # the residual norm of the last Newton iteration
+        self._solves = 0  # SNES solves in the current TS step
+        self._refresh = True  # assemble the Jacobian at the next Newton iteration
+        self._age = 0  # Newton iterations the current Jacobian has served
         self._phases = None  # StartupPhases of a tracked first step
         self._half_velocities = {}  # the velocities of TS's start-up half steps of a fresh tracked run
         self.acceleration_state = None  # u_tt of the last step, when tracked
@@ -189,8 +197,6 @@ class Elastodynamics:
         options.setValue(f"{prefix}ts_alpha_radius", s.rho_inf)
         options.setValue(f"{prefix}ts_adapt_type", "basic" if s.adaptive else "none")
         options.setValue(f"{prefix}snes_linesearch_type", s.newton.line_search)
-        if s.lags_jacobian:
-            lag_jacobian(prefix, s.refactor_every)
         ts.setType("alpha2")
         ts.setI2Function(self._assemble_residual, self._b)
         if self.coupling:
@@ -205,6 +211,7 @@ class Elastodynamics:
         ts.setMaxSNESFailures(1 if not s.adaptive else 10)
         snes = ts.getSNES()
         snes.setTolerances(rtol=s.newton.rtol, atol=s.newton.atol, stol=0.0, max_it=s.newton.max_iterations)
+        snes.setInitialGuess(self._start_solve)
         if s.step_tolerance > 0:
             snes.setConvergenceTest(self._converged)
         ts.setFromOptions()
@@ -214,6 +221,13 @@ class Elastodynamics:
         else:
             s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs)
         return ts
+
+    def _start_solve(self, snes, X: PETSc.Vec) -> None:
+        """Before each SNES solve: a new Jacobian where the shift changes, at TS's two start-up half steps of
+        the first step and at that step's own (third) solve."""
+        self._solves += 1
+        if self.ts.getStepNumber() == 0 and self._solves in (1, 3):
+            self._refresh = True
 
     def _converged(self, snes, iteration: int, norms: tuple[float, float, float]) -> int:
         """SNES convergence test: the error estimate rho / (1 - rho) |du| against step_tolerance |u|, rho the
@@ -230,6 +244,8 @@ class Elastodynamics:
         rate = f_norm / previous
         if rate < 1 and rate / (1 - rate) * step_norm <= self.settings.step_tolerance * x_norm:
             return reasons.CONVERGED_SNORM_RELATIVE
+        if rate > REFRESH_RATE:
+            self._refresh = True
         if iteration >= self.settings.newton.max_iterations:
             return reasons.DIVERGED_MAX_IT
         return reasons.ITERATING
@@ -256,6 +272,10 @@ class Elastodynamics:
     def _assemble_jacobian(self, ts, t, U, V, A, shift_v, shift_a, J, P) -> None:
         if self._start_acceleration is not None and self._phases.phase != "step":
             return  # the start-up half steps keep the Jacobian assembled for them in _resume
+        self._age += 1
+        if self.settings.lags_jacobian and not self._refresh and self._age < self.settings.refactor_every:
+            return  # modified Newton: the matrix is unchanged, so PETSc keeps its factorisation
+        self._refresh, self._age = False, 0
         start = time.perf_counter()
         self._sync(U, V, A)
         self._shift_a.value = shift_a
@@ -275,13 +295,6 @@ class Elastodynamics:
         work.scale(1.0 / self._startup_shift)
         self._A.mult(work, F)
 
-    def _lag_jacobian(self, lag: bool) -> None:
-        """Switch the lagged Jacobian off (a resumed run's first step) or back on."""
-        if not self.settings.lags_jacobian:
-            return
-        lag_jacobian(self.ts.getOptionsPrefix(), self.settings.refactor_every if lag else 1)
-        self.ts.getSNES().setFromOptions()
-
     def _resume(self, state: DynamicsState, U: PETSc.Vec, V: PETSc.Vec) -> None:
         """Load ``state`` into U, V and the tracked acceleration; prepare the exact start-up of the first step."""
         U.array[:] = state.u
@@ -296,7 +309,6 @@ class Elastodynamics:
         if self.coupling:
             self._operator.pairs = []  # the start-up operator is the sparse part alone, as in _startup_residual
         self.ts.setTimeStep(state.time_step)
-        self._lag_jacobian(False)
 
     def _track(self, previous: tuple[PETSc.Vec, PETSc.Vec], U: PETSc.Vec, V: PETSc.Vec, h: float) -> None:
         """The acceleration after a step of size h from the generalised-alpha update (previous = u, u_t before it):
@@ -351,6 +363,7 @@ class Elastodynamics:
             start = time.perf_counter()
             assembly_before = self.timings.assemble_residual + self.timings.assemble_jacobian
             snes = self.ts.getSNES()
+            self._solves = 0
             try:
                 self.ts.step()
                 failure = None
@@ -377,9 +390,7 @@ class Elastodynamics:
                     + (f"; {describe_failure_hint}" if describe_failure_hint else "")
                 )
             self._phases = None
-            if self._start_acceleration is not None:
-                self._start_acceleration = None
-                self._lag_jacobian(True)
+            self._start_acceleration = None
             if track:
                 self._track(previous, U, V, self.ts.getTime() - t)
             step += 1

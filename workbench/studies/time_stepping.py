@@ -23,11 +23,11 @@ TIME_STEPPING: tuple[Field, ...] = (
     field("study.rho_inf", float, "1", 0.9, ge(0), le(1),
           doc="collapse, rupture: spectral radius of generalised-alpha at infinite frequency; 1 conserves energy, < 1 "
               "damps unresolved thickness modes"),
-    field("study.newton_step_tolerance", float, "1", 1e-9, ge(0), lt(1),
+    field("study.newton_step_tolerance", float, "1", 1e-10, ge(0), lt(1),
           doc="collapse, rupture: a step's Newton iterations stop once the correction is below this fraction of "
               "the displacement (2-norm), far below the integrator's own error per step; `0` solves to "
               "`solver.rtol` / `solver.atol` alone"),
-    field("study.refactor_every", int, "1", 10, ge(0), le(1000),
+    field("study.refactor_every", int, "1", 30, ge(0), le(1000),
           doc="collapse, rupture: reuse one Jacobian and its LU factorisation for this many Newton iterations "
               "(modified Newton); 0 or 1: a new one every iteration"),
 )
