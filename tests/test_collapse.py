@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+import re
+
 import pytest
 
 from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
@@ -73,15 +76,20 @@ def test_energy_is_conserved_with_rho_inf_one(tmp_path):
 def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
     """A time step whose Newton solve cannot converge stops the run: reason, time, advice; no results.
 
-    The load is small (p = 1e-4 mu in one step) so that the inflation converges within the two Newton
-    iterations allowed; at the headline load it needs cutbacks to steps of 0.6 %, 150 of them."""
+    Two Newton iterations a step with one Jacobian for 1000 of them: the load is small (p = 1e-4 mu in one
+    step) so that the inflation converges within the two allowed, and a step whose Jacobian has grown
+    stale fails (at step 26 today). The history holds the released state and every step before the failed
+    one, readable, the last at the time the message names."""
     summary = run_in_process(tmp_path, ["study.refactor_every=1000", "solver.max_iterations=2", "load.inner_pressure=2e3",
                                         "study.load_steps=1", *SHORT], COLLAPSE)
     assert summary["converged"] is False and "results" not in summary
-    assert "t = 0 (step 1)" in summary["failure"] and "SNES DIVERGED" in summary["failure"]
+    failed = re.search(r"the time step from t = (\S+) \(step (\d+)\) failed: SNES DIVERGED", summary["failure"])
+    assert failed, summary["failure"]
     assert "study.time_step" in summary["failure"]
-    history = (tmp_path / "out" / "history.csv").read_text().splitlines()
-    assert len(history) == 2  # the header and the released state at t = 0, readable
+    with open(tmp_path / "out" / "history.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(row["step"]) for row in rows] == list(range(int(failed[2])))
+    assert float(rows[-1]["time"]) == pytest.approx(float(failed[1]), rel=1e-5)
 
 
 @pytest.mark.mpi

@@ -23,11 +23,17 @@ import pytest
 DATA = Path(__file__).resolve().parent / "data" / "headline_before_restructure.json"
 SECTIONS = ("results", "reference", "error")
 SCENES = ("inflation", "collapse", "modes", "lc_shell", "open_angle_equilibrated", "bubble_in_liquid")
-#: Each time step's Newton solve stops at an estimated error of study.newton_step_tolerance (default 1e-9) of |u|,
-#: which moves the collapse's numbers by about 2e-7 (benchmarks/collapse.py); the values of 19b04f8 were solved to
-#: round-off, so the collapse is run that way here: the comparison stays one of round-off.
-ROUND_OFF_SOLVE = {"collapse": ["study.newton_step_tolerance=0"]}
+#: Each time step's Newton solve stops at an estimated error of study.newton_step_tolerance of |u| with one
+#: Jacobian for many iterations, which moves the collapse's numbers by a few 1e-8 (benchmarks/collapse.py); the
+#: values of 19b04f8 were solved to round-off, so the collapse is run by full Newton to round-off here: the
+#: comparison stays one of round-off.
+ROUND_OFF_SOLVE = {"collapse": ["study.newton_step_tolerance=0", "study.refactor_every=1"]}
 RELATIVE = 1e-9
+#: The collapse's time steps now take another path of Newton iterates (one Jacobian kept until the residual
+#: contracts slowly, the lifting skipped): solved to round-off again, its states agree with 19b04f8's to about
+#: 1e-11 absolute, which moves the relative errors (small differences) and the non-spherical amplitudes (seeded
+#: near 1e-9 and grown 1e3-1e4 times) by up to 4.4e-7 of themselves (measured); the collapse time itself by 1e-11.
+SCENE_RELATIVE = {"collapse": 1e-6}
 ABSOLUTE = 1e-15  # below this, a difference is round-off of a quantity that is zero
 
 
@@ -59,7 +65,7 @@ def round_off_time(key: str, expected: dict[str, object], actual: dict[str, obje
     return all(isinstance(d.get(f"{degree}.max"), float) and abs(d[f"{degree}.max"]) < ABSOLUTE for d in (expected, actual))
 
 
-def mismatches(expected: dict[str, object], actual: dict[str, object]) -> list[str]:
+def mismatches(expected: dict[str, object], actual: dict[str, object], relative: float = RELATIVE) -> list[str]:
     """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero), anything else not equal; the times
     of round-off amplitudes are not compared."""
     found = [f"{key}: missing" for key in expected if key not in actual]
@@ -70,7 +76,7 @@ def mismatches(expected: dict[str, object], actual: dict[str, object]) -> list[s
         got = actual[key]
         numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
         if numbers:
-            if not math.isclose(got, want, rel_tol=RELATIVE, abs_tol=ABSOLUTE):
+            if not math.isclose(got, want, rel_tol=relative, abs_tol=ABSOLUTE):
                 found.append(f"{key}: {got!r}, before {want!r} (relative {abs(got - want) / max(abs(want), 1e-300):.1e})")
         elif got != want:
             found.append(f"{key}: {got!r}, before {want!r}")
@@ -80,7 +86,8 @@ def mismatches(expected: dict[str, object], actual: dict[str, object]) -> list[s
 @pytest.mark.full
 @pytest.mark.parametrize("name", SCENES)
 def test_headline_summary_unchanged(tmp_path, name):
-    """Every leaf equals the value before the restructure to 1e-9 relative (1e-15 absolute near zero)."""
+    """Every leaf equals the value before the restructure to 1e-9 relative (the collapse's 1e-6, SCENE_RELATIVE;
+    1e-15 absolute near zero)."""
     from conftest import REPO, command
 
     expected = json.loads(DATA.read_text())["scenes"][name]
@@ -90,7 +97,7 @@ def test_headline_summary_unchanged(tmp_path, name):
                       *[arg for setting in ROUND_OFF_SOLVE.get(name, []) for arg in ("--set", setting)]])
     assert result.returncode == 0, result.stderr[-2000:]
     actual = leaves(json.loads((out / "summary.json").read_text()))
-    problems = mismatches(expected, actual)
+    problems = mismatches(expected, actual, SCENE_RELATIVE.get(name, RELATIVE))
     assert not problems, f"runs/{name}.toml differs from 19b04f8:\n" + "\n".join(problems)
 
 

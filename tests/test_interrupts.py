@@ -165,8 +165,9 @@ def _interrupt(process: subprocess.Popen, signum: int = signal.SIGINT) -> tuple[
 def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answer(tmp_path, finished):
     """Ctrl-C after the checkpoint of step 5: the loop checkpoints its current step and stops (exit 130, an
     interrupted summary naming SIGINT and --resume, the history up to that step); --resume then gives the
-    uninterrupted collapse time (measured 1e-11 apart: the lagged LU is refactored at other steps) and every
-    step once."""
+    uninterrupted collapse time and every step once. The two agree to the time steps' Newton tolerance, not
+    to round-off (the resumed run builds its Jacobians at other iterates; round-off is tests/test_restart.py's
+    case): measured 6.3e-9 apart, 1e-7 asserted, against the time step's own error of 7e-4."""
     out = tmp_path / "int"
     process = subprocess.Popen(WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
@@ -185,8 +186,8 @@ def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answ
     assert result.returncode == 0, result.stderr
     resumed = json.loads((out / "summary.json").read_text())["results"]
     expected = finished[1]["results"]
-    assert resumed["collapse_time"] == pytest.approx(expected["collapse_time"], rel=1e-9)
-    assert resumed["energy_drift"] == pytest.approx(expected["energy_drift"], rel=1e-9)
+    assert resumed["collapse_time"] == pytest.approx(expected["collapse_time"], rel=1e-7)
+    assert resumed["energy_drift"] == pytest.approx(expected["energy_drift"], rel=1e-7)
     assert _history_steps(out) == list(range(31))
 
 

@@ -16,11 +16,11 @@ from conftest import MPI_ENV, REPO, WORKBENCH, command, wait_for_checkpoint
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
-#: Newton solved to round-off (step tolerance 0): the restart is then exact to round-off, which these tests check.
-#: At the default tolerance a resumed run's Jacobians are built at other iterates than the uninterrupted run's,
-#: and the two agree to that tolerance instead.
+#: Full Newton solved to round-off (a Jacobian every iteration, step tolerance 0): the restart is then exact to
+#: round-off, which these tests check. With the default reuse and tolerance a resumed run's Jacobians are built
+#: at other iterates than the uninterrupted run's, and the two agree to the Newton tolerance instead.
 SETS = ["geometry.mesh_size=1.5e-7", "study.load_steps=2", "study.end_periods=0.3", "output.plots=false",
-        "output.checkpoint_every=5", "output.snapshot_every=4", "study.newton_step_tolerance=0"]
+        "output.checkpoint_every=5", "output.snapshot_every=4", "study.newton_step_tolerance=0", "study.refactor_every=1"]
 
 
 def _args(out, *extra):

@@ -84,13 +84,16 @@ def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
 def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
     """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
     gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step 0..30 once (1.5 periods
-    of 20 steps): a history cut short at the kill, or a step written twice, fails."""
+    of 20 steps): a history cut short at the kill, or a step written twice, fails. Full Newton to round-off (a
+    Jacobian every iteration, step tolerance 0), so that the resumed run repeats the uninterrupted one; with the
+    default reuse and tolerance they agree to that tolerance, which moves the small energy drift by 2e-5 of itself."""
     import signal
     import subprocess
 
     from conftest import MPI_ENV, WORKBENCH, wait_for_checkpoint
 
-    sets = SHORT + ["study.rho_inf=0.9", "study.end_periods=1.5", "output.checkpoint_every=5", "output.plots=false"]
+    sets = SHORT + ["study.rho_inf=0.9", "study.end_periods=1.5", "output.checkpoint_every=5", "output.plots=false",
+                    "study.newton_step_tolerance=0", "study.refactor_every=1"]
     args = []
     for item in sets:
         args += ["--set", item]

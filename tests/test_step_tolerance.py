@@ -1,6 +1,6 @@
 """Fast tier: the time steps' Newton tolerance, the residual without its vanishing lifting, and ``timing``.
 
-Each step's Newton solve stops at an estimated error of study.newton_step_tolerance |u| (default 1e-9)
+Each step's Newton solve stops at an estimated error of study.newton_step_tolerance |u| (default 1e-10)
 instead of at round-off; these tests hold the answer to the round-off solve's and show the iterations
 it saves. The residual skips the Dirichlet lifting where the iterate already holds the prescribed
 values (there it adds exactly zero), and must still apply it where it does not.
@@ -31,17 +31,17 @@ def _newton_iterations(directory) -> list[int]:
 def test_step_tolerance_keeps_the_round_off_answer_in_fewer_iterations(tmp_path):
     """The coarse collapse at the default step tolerance against the same run solved to round-off (tolerance 0).
 
-    Measured relative changes: collapse times 1.9e-7 (the headline's too, benchmarks/collapse.py), the most
-    compressed inner displacement 1.4e-6, the energy drift 1.2e-7; asserted at ten times those (2e-6,
-    1.5e-5, 1.5e-6), all far below the time step's own error against the 1D reference (7e-4). The
-    tolerance saves Newton iterations: measured 3.0 against 3.8 a step; fewer in total is asserted.
+    Measured relative changes: collapse times 4e-10, the most compressed inner displacement 3.2e-9, the
+    energy drift (itself a small difference of energies) 1.1e-6; asserted at about ten times those (5e-9,
+    5e-8, 1.5e-5), all far below the time step's own error against the 1D reference (7e-4). The tolerance
+    saves Newton iterations: measured 4.2 against 4.6 a step; fewer in total is asserted.
     """
     loose, exact = tmp_path / "loose", tmp_path / "exact"
     loose.mkdir(), exact.mkdir()
     default = run_in_process(loose, COARSE, COLLAPSE)
     round_off = run_in_process(exact, [*COARSE, "study.newton_step_tolerance=0"], COLLAPSE)
-    for key, rel in (("collapse_time", 2e-6), ("outer_collapse_time", 2e-6), ("min_inner_displacement", 1.5e-5),
-                     ("energy_drift", 1.5e-6)):
+    for key, rel in (("collapse_time", 5e-9), ("outer_collapse_time", 5e-9), ("min_inner_displacement", 5e-8),
+                     ("energy_drift", 1.5e-5)):
         assert default["results"][key] == pytest.approx(round_off["results"][key], rel=rel), key
     saved, full = _newton_iterations(loose), _newton_iterations(exact)
     assert len(saved) == len(full) == 30
