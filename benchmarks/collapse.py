@@ -33,8 +33,8 @@ from workbench.solvers.newton import Timings
 
 SCENE = harness.ROOT / "runs" / "collapse.toml"
 #: (refactor_every, newton_step_tolerance) rows; the first is the reference, solved to round-off.
-CONFIGURATIONS = ((10, 0.0), (1, 0.0), (5, 0.0), (20, 0.0), (10, 1e-10), (10, 1e-9), (10, 1e-8), (10, 1e-7),
-                  (10, 1e-6), (30, 1e-8))
+CONFIGURATIONS = ((10, 0.0), (1, 0.0), (5, 0.0), (20, 0.0), (30, 0.0), (30, 1e-11), (30, 1e-10), (30, 1e-9),
+                  (30, 1e-8), (10, 1e-10), (100, 1e-10))
 COLUMNS = ["refactor_every", "step tolerance", "s/step", "speed-up", "Newton its/step", "Jacobians/step",
            "J asm ms/step", "solve ms/step", "collapse time", "its change", "energy drift"]
 
