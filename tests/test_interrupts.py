@@ -203,7 +203,9 @@ def test_a_signal_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "run.log"
     deadline = time.time() + 300
-    while not (log.is_file() and "load factor" in log.read_text()):
+    # two load steps logged: the first one's history row is recorded (a step is logged, then recorded), so the
+    # signal cannot fall between a step's log line and its row
+    while not (log.is_file() and log.read_text().count("load factor") >= 2):
         assert process.poll() is None and time.time() < deadline, f"no load step logged (exit status {process.poll()})"
         time.sleep(0.02)
     stdout, stderr = _interrupt(process, signum)
