@@ -14,6 +14,7 @@ two must agree to 1e-5. The table goes to docs/benchmarks/headline.md.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import resource
 import statistics
@@ -45,8 +46,6 @@ def run_once(tree: Path, out: Path, extra: list[str]) -> dict:
 
 
 def mean_newton_iterations(out: Path) -> float:
-    import csv
-
     with open(out / "history.csv") as handle:
         counts = [int(row["newton_iterations"]) for row in csv.DictReader(handle)][1:]
     return sum(counts) / len(counts)
