@@ -27,13 +27,16 @@ SCENE=${SCENE:-}                          # a long run (e.g. runs/collapse.toml 
 OUT=${OUT:-results/${SLURM_JOB_NAME:-shell}}
 
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1   # one core per rank: no BLAS threads fighting the ranks
+# Only for mpirun in place of srun: Open MPI's mpirun forwards a SIGTERM after this many seconds and SIGKILLs the
+# ranks as long again later (default 1 s, which can land before the checkpoint is written).
+export OMPI_MCA_odls_base_sigkill_timeout=30
 WORKBENCH=".venv/bin/workbench"
 
 if [ -n "$SCENE" ]; then
   resume=""
   [ -f "$OUT/checkpoint/latest.json" ] && resume="--resume"
-  # SLURM's SIGTERM goes to the tasks srun started: they checkpoint and exit 3. Use srun, not mpirun: Open MPI's
-  # mpirun follows the SIGTERM it forwards with a SIGKILL one second later, which can land before the checkpoint.
+  # SLURM's SIGTERM goes to the tasks srun started: they checkpoint and exit 3. srun, not mpirun: a SIGTERM to
+  # mpirun reaches the ranks only after odls_base_sigkill_timeout (above), late in a short grace period.
   srun "$WORKBENCH" run "$SCENE" --out "$OUT" --set output.checkpoint_every=50 $resume
 else
   srun "$WORKBENCH" sweep "$SWEEP" --out "$OUT"   # finished cases are skipped on a rerun

@@ -20,6 +20,11 @@ HEADLINE = REPO / "runs" / "inflation.toml"
 #: The environment for mpirun as root (and more ranks than cores) in tests.
 MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
                OMPI_MCA_rmaps_base_oversubscribe="1")
+#: For runs that mpirun itself is asked to stop. On SIGTERM Open MPI 4.1's mpirun waits
+#: odls_base_sigkill_timeout seconds (default 1), sends the ranks SIGTERM, waits as long again, then SIGKILLs
+#: them: at 1 s a loaded machine can kill a rank mid-checkpoint. Not in MPI_ENV, because a rank that aborts
+#: then keeps mpirun waiting twice the timeout.
+SIGNALLED_MPI_ENV = dict(MPI_ENV, OMPI_MCA_odls_base_sigkill_timeout="10")
 
 logging.disable(logging.INFO)  # the JIT compiler logs every build at INFO
 

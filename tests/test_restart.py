@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ElementTree
 import h5py
 import pytest
 
-from conftest import MPI_ENV, REPO, WORKBENCH, command, wait_for_checkpoint
+from conftest import MPI_ENV, REPO, SIGNALLED_MPI_ENV, WORKBENCH, command, wait_for_checkpoint
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
@@ -145,6 +145,29 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
     assert result.returncode == 0, result.stderr
     resumed = json.loads((out / "summary.json").read_text())
     assert resumed["results"]["collapse_time"] == pytest.approx(uninterrupted[1]["results"]["collapse_time"], rel=1e-6)
+
+
+@pytest.mark.mpi
+def test_sigterm_to_mpirun_reaches_the_ranks_in_time_to_checkpoint(tmp_path):
+    """SIGTERM to mpirun (Ctrl-C or a batch system that signals mpirun, not srun's tasks), with Open MPI's kill
+    delay raised as the cluster guide says: mpirun forwards SIGTERM 10 s later and the ranks checkpoint the step
+    they are on and stop, with an interrupted summary and a history ending at that step.
+
+    The run is 3 periods (about 300 steps), so it cannot finish in the 10 s before the signal arrives.
+    """
+    out = tmp_path / "mpirun"
+    process = subprocess.Popen(["mpirun", "-n", "2", *WORKBENCH, *_args(out, "--set", "study.end_periods=3")],
+                               cwd=REPO, env=SIGNALLED_MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True)
+    first = wait_for_checkpoint(out, 5, process)["step"]
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode != 0, stderr  # mpirun's own status after it stopped its ranks
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and "SIGTERM" in summary["failure"] and "--resume" in summary["failure"]
+    stopped = json.loads((out / "checkpoint" / "latest.json").read_text())["step"]
+    assert first < stopped < 300, (first, stopped)  # checkpointed where the signal arrived, not at the kill
+    assert _history_steps(out) == list(range(stopped + 1))
 
 
 def test_resume_refusals_are_clear_and_cheap(tmp_path, uninterrupted):

@@ -13,12 +13,14 @@ import pytest
 from conftest import MPI_ENV, REPO, WORKBENCH, command
 from workbench.core.sweep import read_csv
 
-#: A thick shell on a coarse mesh, so each modes case takes a few seconds; case 2 fails on purpose
-#: (one Newton iteration allowed for its prestress), so it must be recorded without stopping the others.
+#: A thick shell on a coarse mesh, so cases 0-2 take a fraction of a second; case 2 fails on purpose (one Newton
+#: iteration allowed for its prestress), so it must be recorded without stopping the others. Case 3 (rank 1's
+#: second case under "split") has a mesh five times finer and takes about 3 s, ten times the few tenths of a
+#: second between the first finished case and the kill: the kill lands mid-sweep by construction.
 SWEEP = """
 [sweep]
 base = "{base}"
-set = ["output.fields=false", "output.plots=false", "geometry.outer_radius=1.1e-6", "geometry.mesh_size=3e-7",
+set = ["output.fields=false", "output.plots=false", "geometry.outer_radius=1.1e-6",
        "study.modes=6", "study.max_cutbacks=0", "study.load_steps=1"]
 parallel = "{parallel}"
 
@@ -26,6 +28,7 @@ parallel = "{parallel}"
 "material.poisson_ratio" = [0.3, 0.45, 0.4, 0.35]
 "load.inner_pressure" = [0.0, 0.0, 2e5, 0.0]
 "solver.max_iterations" = [25, 25, 1, 25]
+"geometry.mesh_size" = [3e-7, 3e-7, 3e-7, 6e-8]
 """
 
 
@@ -71,7 +74,7 @@ def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path):
         time.sleep(0.2)
     kill_session(process)
     done = _finished(out)
-    assert 1 <= len(done) < 4, f"the kill should land mid-sweep, finished: {done}"
+    assert 1 <= len(done) < 4 and not any(name.startswith("003") for name in done), f"killed too late: {done}"
     assert not (out / "sweep.csv").exists()
 
     _write(sweep_file, parallel="all")
