@@ -187,7 +187,8 @@ def test_summary_states_preset_estimate_and_cost(tmp_path):
     block = summary["accuracy"]
     assert block["preset"] == "draft"
     true = summary["error"]["radial_1d"]["inner_radial_displacement"]
-    assert 1.0 <= block["error_estimate"] / true <= 3.0
+    # the run repeats the ladder's level, so the ratio is ESTIMATE_FACTOR to round-off (measured 2.0 exactly)
+    assert block["error_estimate"] / true == pytest.approx(presets.ESTIMATE_FACTOR, rel=1e-6)
     assert block["wall_time_s"] > 0 and block["dofs"] == summary["dofs"]
 
 
@@ -234,9 +235,11 @@ def test_study_accuracy_on_two_ranks_rewrites_only_the_readme_region(tmp_path):
 
 LADDER_CASES = {
     # scene, the family run (the main one of each ladder), the observed order its levels must show (between)
-    "inflation": ("inflation.toml", "P2, curved cells", (0.8, 6.0)),
+    # measured medians (docs/accuracy/*.json): inflation 4.4 (levels 1.1, 4.5, 4.3, 4.7, the coarsest one element
+    # through the shell), collapse 2.2, modes 4.1; a P2 mesh converging at first order would fall below 3
+    "inflation": ("inflation.toml", "P2, curved cells", (3.0, 6.0)),
     "collapse": ("collapse.toml", "time step, rho_inf 1.0, h 0.15", (1.7, 2.3)),
-    "modes": ("modes.toml", "P2, curved cells", (0.8, 6.0)),
+    "modes": ("modes.toml", "P2, curved cells", (3.0, 6.0)),
 }
 
 
@@ -269,7 +272,8 @@ def test_study_accuracy_ladder(tmp_path, study):
 def test_standard_preset_meets_its_target_and_its_estimate_brackets_the_error(tmp_path, study):
     """Acceptance: the headline scene at the standard preset is within its target (inflation and breathing
     frequency 0.1 %, collapse time 0.5 %) against the independent reference, and the summary's error estimate
-    bounds the true error: 1 <= estimate / true <= 3 (2x the error measured on this scene by the ladder)."""
+    is 2x its true error: the ladder measured this very run. Measured ratios: 2.0 (inflation, modes) and 2.0004
+    (collapse, whose time steps now stop at the Newton step tolerance rather than round-off); bound 5e-3."""
     scene = RUNS / f"{study}.toml"
     summary = run_in_process(tmp_path, ["solver.accuracy='standard'"], scene)
     name, key = registry.study(study).ladder.reference
@@ -277,7 +281,7 @@ def test_standard_preset_meets_its_target_and_its_estimate_brackets_the_error(tm
     assert true < registry.study(study).target_error
     block = summary["accuracy"]
     assert block["preset"] == "standard"
-    assert 1.0 <= block["error_estimate"] / true <= 3.0
+    assert block["error_estimate"] / true == pytest.approx(presets.ESTIMATE_FACTOR, rel=5e-3)
 
 
 OTHER_SHELLS = [  # (study, overrides): a thicker, more compressible shell; a smaller load

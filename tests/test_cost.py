@@ -16,7 +16,7 @@ import time
 import pytest
 from mpi4py import MPI
 
-from conftest import HEADLINE, REPO, command, run_in_process
+from conftest import HEADLINE, REPO, WORKBENCH, command, run_in_process
 from workbench.core import cost
 from workbench.core.model import resolve
 from workbench.core.prepare import prepare
@@ -173,3 +173,25 @@ def test_a_run_logs_the_estimate_and_keeps_it_in_its_summary(tmp_path):
     log = (tmp_path / "out" / "run.log").read_text().splitlines()
     assert "cost estimate: " in log[1], log[:3]
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["cost_estimate"] == estimate
+
+
+def _peak_and_estimate(tmp_path, sets: list[str]) -> tuple[float, float]:
+    """A serial `workbench run` as a child process: its peak resident set (os.wait4) and its summary's estimate."""
+    import os
+
+    out = tmp_path / "out"
+    args = [*WORKBENCH, "run", str(HEADLINE), "--out", str(out), "--quiet", "--set", "output.fields=false",
+            "--set", "output.plots=false", *(item for key in sets for item in ("--set", key))]
+    child = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    assert status == 0, child.stderr.read().decode()
+    return usage.ru_maxrss * 1024, json.loads((out / "summary.json").read_text())["cost_estimate"]["memory_bytes"]
+
+
+@pytest.mark.parametrize("sets", [[], ["geometry.mesh_size=4e-8"]], ids=["12k dofs", "50k dofs"])
+def test_the_memory_estimate_bounds_the_measured_peak_from_above(tmp_path, sets):
+    """The refusal is on memory, so the estimate must not fall below a real run's peak (else a run that cannot
+    fit starts) nor far above it (else a run that fits is refused). Measured: 1.04x the peak (0.30 GB) at 12k DOFs,
+    1.22x (0.58 GB) at 49k, 1.36x at 177k; the bounds are 1x and 2x."""
+    peak, estimate = _peak_and_estimate(tmp_path, sets)
+    assert peak <= estimate <= 2 * peak, (peak / 1e9, estimate / 1e9)

@@ -165,7 +165,12 @@ def test_sigterm_mid_case_stops_the_sweep_and_a_rerun_resumes_that_case(tmp_path
     for resumed, uninterrupted in zip(read_csv(out / "sweep.csv"), read_csv(full / "sweep.csv")):
         for key in ("collapse_time", "outer_collapse_time", "energy_drift"):
             assert resumed[key] == pytest.approx(uninterrupted[key], rel=1e-9), key
-        assert resumed["period"] == uninterrupted["period"]  # both None at 0.3 periods, or equal
+    # every step's state, not only the answers: the resumed history is the uninterrupted one to the Newton
+    # tolerance (the two runs build their reused Jacobians at different iterates; the Ctrl-C test measured 6e-9)
+    with open(full / first / "history.csv", newline="") as a, open(out / first / "history.csv", newline="") as b:
+        for expected, got in zip(csv.DictReader(a), csv.DictReader(b), strict=True):
+            for key in ("time", "inner_radial_displacement", "total_energy"):
+                assert float(got[key]) == pytest.approx(float(expected[key]), rel=1e-7), (expected["step"], key)
 
 
 # ---------------------------------------------------------------- ranks_per_case
