@@ -61,6 +61,39 @@ def run_process(argv: list[str], timeout: float = 600, **options) -> subprocess.
     return subprocess.CompletedProcess(argv, process.returncode, stdout, stderr)
 
 
+def kill_session(process: subprocess.Popen) -> None:
+    """SIGKILL every process of ``process``'s session (mpirun's ranks sit in process groups of their own in it) and
+    wait until none is left."""
+    def members() -> list[int]:
+        listing = subprocess.run(["ps", "-s", str(process.pid), "-o", "pid="], capture_output=True, text=True)
+        return [int(pid) for pid in listing.stdout.split()]
+
+    for pid in members():
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    process.wait()
+    while members():
+        time.sleep(0.1)
+
+
+@pytest.fixture
+def spawn():
+    """subprocess.Popen in a session of its own (from REPO, MPI_ENV unless given); whatever of it still runs when the
+    test ends, passed or failed, is killed, so a failed wait cannot leave a run or mpirun's ranks behind."""
+    sessions = []
+
+    def start(argv: list[str], **options) -> subprocess.Popen:
+        options = {"cwd": REPO, "env": MPI_ENV, **options, "start_new_session": True}
+        sessions.append(subprocess.Popen(argv, **options))
+        return sessions[-1]
+
+    yield start
+    for process in sessions:
+        kill_session(process)
+
+
 @pytest.fixture(autouse=True)
 def _fresh_petsc_options():
     """Remove the options a test's solvers left in PETSc's global database, so none reaches a later test."""

@@ -7,12 +7,11 @@ A smoke run checks that the script runs, writes its table (Markdown, with a head
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 
 import pytest
 
-from conftest import MPI_ENV, REPO
+from conftest import REPO, run_process
 
 pytestmark = pytest.mark.full
 
@@ -31,8 +30,8 @@ CASES = [  # script, extra arguments, the tables it writes
 
 @pytest.mark.parametrize("script, extra, tables", CASES)
 def test_benchmark_runs_at_its_smoke_size(tmp_path, script, extra, tables):
-    result = subprocess.run([sys.executable, str(REPO / "benchmarks" / f"{script}.py"), "--smoke", "--out", str(tmp_path),
-                             *extra], cwd=REPO, env=MPI_ENV, capture_output=True, text=True, timeout=600)
+    result = run_process([sys.executable, str(REPO / "benchmarks" / f"{script}.py"), "--smoke", "--out", str(tmp_path),
+                          *extra], timeout=600)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     for name in tables:
         markdown = (tmp_path / f"{name}.md").read_text()

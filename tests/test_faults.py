@@ -23,7 +23,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, command
+from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, command, run_process
 from workbench.core.prepare import prepare
 
 SCENES = sorted(p for p in (REPO / "runs").glob("**/*.toml") if "sweep" not in tomllib.loads(p.read_text()))
@@ -160,8 +160,7 @@ def test_an_exception_on_one_rank_ends_every_rank(tmp_path, error, status, says)
     script = tmp_path / "one_rank_fails.py"
     script.write_text(ONE_RANK_FAILS.format(error=error, scene=str(HEADLINE), out=str(tmp_path / "out")))
     start = time.perf_counter()
-    result = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script)], capture_output=True, text=True,
-                            timeout=120, cwd=REPO, env=MPI_ENV)
+    result = run_process(["mpirun", "-n", "2", sys.executable, str(script)], timeout=120)
     assert result.returncode == status, result.stderr
     assert f"[rank 1] error: {says}" in result.stderr
     assert ("Traceback" in result.stderr) == (status == 70), "a traceback for a bug only"

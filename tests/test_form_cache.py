@@ -19,8 +19,6 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.fast
-
 #: A form no other test compiles: its literal is new on every run, so its kernel is not cached.
 FORM = """
 import ufl, dolfinx.mesh
@@ -39,6 +37,7 @@ def _cache_dir() -> Path:
     return Path(dolfinx.jit.get_parameters({})["cache_dir"])
 
 
+@pytest.mark.fast
 def test_a_compile_killed_while_claiming_its_kernel_does_not_block_the_next(tmp_path, monkeypatch):
     """Kill a process while its fresh kernel's claim is still empty, then compile the same form here."""
 
@@ -75,12 +74,11 @@ def test_a_compile_killed_while_claiming_its_kernel_does_not_block_the_next(tmp_
     assert claim.with_suffix(".c.cached").exists()
 
 
-@pytest.mark.full
 @pytest.mark.slow
 def test_a_run_killed_while_compiling_its_forms_does_not_break_the_next_run(tmp_path):
     """SIGKILL a `workbench run` once its first kernel's claim appears in a fresh form cache (every form is
     new to it), then run the same scene again on that cache: it waits out the claim, compiles and succeeds."""
-    from conftest import HEADLINE, MPI_ENV, WORKBENCH
+    from conftest import HEADLINE, MPI_ENV, WORKBENCH, run_process
 
     env = dict(MPI_ENV, XDG_CACHE_HOME=str(tmp_path / "cache"))
     cache = tmp_path / "cache" / "fenics"
@@ -96,7 +94,7 @@ def test_a_run_killed_while_compiling_its_forms_does_not_break_the_next_run(tmp_
     victim.wait()
     assert claim is not None and claim.exists(), "the kill did not land while a kernel was being compiled"
 
-    rerun = subprocess.run(args, capture_output=True, text=True, env=env, timeout=900)
+    rerun = run_process(args, env=env, timeout=900)
     assert rerun.returncode == 0, rerun.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["converged"] and summary["error"]["radial_1d"]["inner_radial_displacement"] < 1e-3

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, command, wait_for_checkpoint
+from conftest import HEADLINE, REPO, WORKBENCH, command, wait_for_checkpoint
 from workbench.core.failures import Interrupted
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
@@ -162,15 +162,14 @@ def _interrupt(process: subprocess.Popen, signum: int = signal.SIGINT) -> tuple[
     return process.communicate(timeout=300)
 
 
-def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answer(tmp_path, finished):
+def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answer(tmp_path, finished, spawn):
     """Ctrl-C after the checkpoint of step 5: the loop checkpoints its current step and stops (exit 130, an
     interrupted summary naming SIGINT and --resume, the history up to that step); --resume then gives the
     uninterrupted collapse time and every step once. The two agree to the time steps' Newton tolerance, not
     to round-off (the resumed run builds its Jacobians at other iterates; round-off is tests/test_restart.py's
     case): measured 6.3e-9 apart, 1e-7 asserted, against the time step's own error of 7e-4."""
     out = tmp_path / "int"
-    process = subprocess.Popen(WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+    process = spawn(WORKBENCH + _args(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_checkpoint(out, 5, process)
     stdout, stderr = _interrupt(process)
     assert process.returncode == 130, stderr
@@ -193,14 +192,14 @@ def test_sigint_checkpoints_the_time_loop_then_resumes_to_the_uninterrupted_answ
 
 @pytest.mark.fast
 @pytest.mark.parametrize("signum, status, name", [(signal.SIGINT, 130, "SIGINT (Ctrl-C)"), (signal.SIGTERM, 3, "SIGTERM")])
-def test_a_signal_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(tmp_path, signum, status, name):
+def test_a_signal_outside_a_checkpointing_loop_ends_with_an_interrupted_summary(tmp_path, signum, status, name, spawn):
     """Ctrl-C or SIGTERM (Ctrl-C to mpirun arrives as SIGTERM) during the load ramp of an inflation (no
     checkpoints): exit 130 or 3, one line in the log saying where, an interrupted summary, the history of the
     steps done on disk, no traceback."""
     out = tmp_path / "ramp"
     sets = ["geometry.mesh_size=1.5e-7", "study.load_steps=400", "output.plots=false", "output.fields=false"]
-    process = subprocess.Popen(WORKBENCH + _args(out, scene=HEADLINE, sets=sets), cwd=REPO, env=MPI_ENV,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = spawn(WORKBENCH + _args(out, scene=HEADLINE, sets=sets), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                    text=True)
     log = out / "run.log"
     deadline = time.time() + 300
     # two load steps logged: the first one's history row is recorded (a step is logged, then recorded), so the

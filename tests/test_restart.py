@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ElementTree
 import h5py
 import pytest
 
-from conftest import MPI_ENV, REPO, SIGNALLED_MPI_ENV, WORKBENCH, command, wait_for_checkpoint
+from conftest import REPO, SIGNALLED_MPI_ENV, WORKBENCH, command, wait_for_checkpoint
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
 #: 30 steps of a coarse thesis shell: collapse at step ~27, a checkpoint every 5 steps, fields every 4.
@@ -30,10 +30,9 @@ def _args(out, *extra):
     return args + list(extra)
 
 
-def _start(out, ranks: int = 1) -> subprocess.Popen:
+def _start(spawn, out, ranks: int = 1) -> subprocess.Popen:
     prefix = ["mpirun", "-n", str(ranks)] if ranks > 1 else []
-    return subprocess.Popen(prefix + WORKBENCH + _args(out), cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return spawn(prefix + WORKBENCH + _args(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def terminate_ranks(process: subprocess.Popen) -> None:
@@ -81,7 +80,7 @@ def _series_times(out) -> dict[str, list[float]]:
 
 
 @pytest.mark.mpi
-def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterrupted):
+def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterrupted, spawn):
     """Killed (SIGKILL) after the checkpoint of step 15, resumed on two ranks: the uninterrupted serial collapse time.
 
     The restart is exact to round-off (measured 8e-14 serially, 3e-14 on two
@@ -94,7 +93,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     """
     full_out, full_summary = uninterrupted
     out = tmp_path / "killed"
-    process = _start(out)
+    process = _start(spawn, out)
     wait_for_checkpoint(out, 15, process)
     process.send_signal(signal.SIGKILL)
     process.wait()
@@ -119,7 +118,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("ranks", [1, 2])
-def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ranks):
+def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ranks, spawn):
     """SIGTERM (a batch system's warning, to every rank) makes the run checkpoint its current step and stop.
 
     The exit status is 3 (mpirun passes the ranks' on); the summary says it was interrupted, holds
@@ -128,7 +127,7 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
     two ranks give the serial answer too).
     """
     out = tmp_path / "term"
-    process = _start(out, ranks)
+    process = _start(spawn, out, ranks)
     wait_for_checkpoint(out, 5, process)
     if ranks == 1:
         process.send_signal(signal.SIGTERM)
@@ -148,7 +147,7 @@ def test_sigterm_checkpoints_and_stops_then_resumes(tmp_path, uninterrupted, ran
 
 
 @pytest.mark.mpi
-def test_sigterm_to_mpirun_reaches_the_ranks_in_time_to_checkpoint(tmp_path):
+def test_sigterm_to_mpirun_reaches_the_ranks_in_time_to_checkpoint(tmp_path, spawn):
     """SIGTERM to mpirun (Ctrl-C or a batch system that signals mpirun, not srun's tasks), with Open MPI's kill
     delay raised as the cluster guide says: mpirun forwards SIGTERM 10 s later and the ranks checkpoint the step
     they are on and stop, with an interrupted summary and a history ending at that step.
@@ -156,9 +155,8 @@ def test_sigterm_to_mpirun_reaches_the_ranks_in_time_to_checkpoint(tmp_path):
     The run is 3 periods (about 300 steps), so it cannot finish in the 10 s before the signal arrives.
     """
     out = tmp_path / "mpirun"
-    process = subprocess.Popen(["mpirun", "-n", "2", *WORKBENCH, *_args(out, "--set", "study.end_periods=3")],
-                               cwd=REPO, env=SIGNALLED_MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               text=True, start_new_session=True)
+    process = spawn(["mpirun", "-n", "2", *WORKBENCH, *_args(out, "--set", "study.end_periods=3")],
+                    env=SIGNALLED_MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     first = wait_for_checkpoint(out, 5, process)["step"]
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=300)

@@ -81,7 +81,7 @@ def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
     assert results["final_rim_polar_angle"] < 2 * math.pi / 3 - 0.1  # the cut hoop tension pulls the rim back north
 
 
-def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
+def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path, spawn):
     """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
     gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step 0..30 once (1.5 periods
     of 20 steps): a history cut short at the kill, or a step written twice, fails. Full Newton to round-off (a
@@ -90,7 +90,7 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
     import signal
     import subprocess
 
-    from conftest import MPI_ENV, WORKBENCH, wait_for_checkpoint
+    from conftest import WORKBENCH, wait_for_checkpoint
 
     sets = SHORT + ["study.rho_inf=0.9", "study.end_periods=1.5", "output.checkpoint_every=5", "output.plots=false",
                     "study.newton_step_tolerance=0", "study.refactor_every=1"]
@@ -99,8 +99,8 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path):
         args += ["--set", item]
     full, killed = tmp_path / "full", tmp_path / "killed"
     assert command(["run", str(RUPTURE), "--out", str(full), "--quiet", *args]).returncode == 0
-    process = subprocess.Popen(WORKBENCH + ["run", str(RUPTURE), "--out", str(killed), "--quiet", *args], cwd=REPO,
-                               env=MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = spawn(WORKBENCH + ["run", str(RUPTURE), "--out", str(killed), "--quiet", *args],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wait_for_checkpoint(killed, 10, process)
     process.send_signal(signal.SIGKILL)
     assert process.wait() == -signal.SIGKILL  # killed mid-run, not finished

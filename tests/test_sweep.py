@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import time
 
 import pytest
 
-from conftest import MPI_ENV, REPO, WORKBENCH, command
+from conftest import REPO, WORKBENCH, command, kill_session
 from workbench.core.sweep import read_csv
 
 #: A thick shell on a coarse mesh, so cases 0-2 take a fraction of a second; case 2 fails on purpose (one Newton
@@ -37,25 +35,12 @@ def _write(path, parallel="split"):
     return path
 
 
-def kill_session(process: subprocess.Popen) -> None:
-    """SIGKILL mpirun and its ranks (which Open MPI puts in their own process groups, in mpirun's session)."""
-    ids = subprocess.run(["ps", "-s", str(process.pid), "-o", "pid="], capture_output=True, text=True).stdout.split()
-    for pid in ids:
-        try:
-            os.kill(int(pid), signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-    process.wait()
-    while subprocess.run(["ps", "-s", str(process.pid), "-o", "pid="], capture_output=True, text=True).stdout.strip():
-        time.sleep(0.1)
-
-
 def _finished(out):
     return sorted(p.parent.name for p in out.glob("*/summary.json"))
 
 
 @pytest.mark.mpi
-def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path):
+def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path, spawn):
     """A two-rank sweep killed (SIGKILL) after its first finished case reruns only the unfinished ones.
 
     Then every breathing frequency matches the exact root of det M within
@@ -66,9 +51,8 @@ def test_killed_sweep_resumes_with_only_the_missing_cases(tmp_path):
     """
     sweep_file = _write(tmp_path / "nu.toml")
     out = tmp_path / "out"
-    process = subprocess.Popen(["mpirun", "-n", "2", *WORKBENCH, "sweep", str(sweep_file), "--out", str(out)],
-                               cwd=REPO, env=MPI_ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               start_new_session=True)
+    process = spawn(["mpirun", "-n", "2", *WORKBENCH, "sweep", str(sweep_file), "--out", str(out)],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
     while not _finished(out) and time.time() < deadline and process.poll() is None:
         time.sleep(0.2)

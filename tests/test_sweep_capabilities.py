@@ -129,7 +129,7 @@ def _history_steps(directory) -> list[int]:
         return [int(row["step"]) for row in csv.DictReader(handle)]
 
 
-def test_sigterm_mid_case_stops_the_sweep_and_a_rerun_resumes_that_case(tmp_path):
+def test_sigterm_mid_case_stops_the_sweep_and_a_rerun_resumes_that_case(tmp_path, spawn):
     """A batch system's SIGTERM lands in a sweep's first collapse after its checkpoint of step 5: the case
     checkpoints its current step, the sweep runs no further case and exits 3; the rerun resumes that case from
     its checkpoint (run.log says so, every step once in its history), runs the other, and every answer is the
@@ -142,8 +142,8 @@ def test_sigterm_mid_case_stops_the_sweep_and_a_rerun_resumes_that_case(tmp_path
     assert result.returncode == 0, result.stderr
 
     out = tmp_path / "stopped"
-    process = subprocess.Popen(WORKBENCH + ["sweep", str(source), "--out", str(out)], cwd=REPO, env=MPI_ENV,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = spawn(WORKBENCH + ["sweep", str(source), "--out", str(out)], stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE, text=True)
     wait_for_checkpoint(out / first, 5, process)
     process.send_signal(signal.SIGTERM)
     stdout, stderr = process.communicate(timeout=300)
