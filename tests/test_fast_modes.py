@@ -26,4 +26,5 @@ def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
     breathing = results["modes"][results["breathing_mode_index"]]
     assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
     assert breathing["radial_participation"] > 0.99
-    assert 0 < results["modes_below_breathing"] <= exact_symmetric_modes_below_breathing(1.02, 0.48)
+    assert exact_symmetric_modes_below_breathing(1.02, 0.48) == 36  # the frequency equation's count
+    assert results["modes_below_breathing"] == 25  # regression value of this mesh, which misses 11 high degrees

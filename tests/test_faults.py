@@ -276,17 +276,15 @@ BORDERLINE = ["load.inner_pressure=0", "load.inner_pressure=-1e3", "material.she
 @pytest.mark.parametrize("setting", BORDERLINE)
 def test_borderline_scenes_end_in_a_summary_on_two_ranks(tmp_path, setting):
     """Zero, compressive or near-limit loads, extreme moduli, nu at 0 and near 1/2, a thick shell, straight cells:
-    under mpirun -n 2 each either converges (exit 0) or fails as a study (exit 1) with the reason in a valid
+    under mpirun -n 2 each converges in its one load step (exit 0, measured for every setting) with a valid
     summary; never a traceback, never a hang (the timeout)."""
     out = tmp_path / "out"
     args = ["run", str(HEADLINE), "--out", str(out), *COARSE, "--set", "output.plots=false", "--set", setting]
     result = command(args, ranks=2, timeout=600)
-    assert result.returncode in (0, 1), result.stderr
+    assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stdout + result.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["ranks"] == 2 and (summary["converged"] is True) == (result.returncode == 0)
-    if result.returncode:
-        assert summary["failure"] and "Try" in summary["failure"], summary["failure"]
+    assert summary["ranks"] == 2 and summary["converged"] is True and not summary.get("failure")
 
 
 @pytest.mark.mpi

@@ -8,6 +8,7 @@ scanned for non-finite numbers.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -120,12 +121,14 @@ def test_excessive_load_step_with_cutbacks_reaches_the_right_answer(tmp_path):
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
         assert summary["error"]["radial_1d"][key] < 1e-2
     check = summary["reference_check"]
-    assert check["passed"] is (check["error"] <= check["tolerance"])
-    rows = (tmp_path / "excessive_step" / "history.csv").read_text().splitlines()
-    header = rows[0].split(",")
-    cutbacks = sum(int(row.split(",")[header.index("cutbacks")]) for row in rows[1:])
-    assert cutbacks >= 1
-    assert float(rows[-1].split(",")[header.index("pressure_ratio")]) == pytest.approx(1.0)
+    assert (check["quantity"], check["tolerance"], check["passed"]) == ("outer_radial_displacement", 1e-3, False)
+    assert check["error"] == summary["error"]["radial_1d"]["outer_radial_displacement"]
+    with open(tmp_path / "excessive_step" / "history.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    # the cut-back rule's path (halve on failure, grow the increment 1.5x after a success, never past 1): the whole
+    # step and its half fail, 0.25 holds, 0.625 holds, the step to 1 fails and its half (0.90625) holds, then 1
+    assert [float(row["pressure_ratio"]) for row in rows] == [0.25, 0.625, 0.90625, 1.0]
+    assert [int(row["cutbacks"]) for row in rows] == [2, 0, 1, 0]
 
 
 @pytest.mark.parametrize("scene, rim_angle", [("open_nearly_closed.toml", 0.95 * math.pi),

@@ -13,6 +13,7 @@ import json
 import pytest
 
 from conftest import REPO, assert_finite_outputs, command, summaries_serial_and_two_ranks
+from test_modes import exact_symmetric_modes_below_breathing
 from workbench.references import breathing, incompressible, radial
 
 HARD = REPO / "runs" / "hard"
@@ -144,7 +145,7 @@ def test_incompressible_breathing_mode(tmp_path, nu):
     if nu >= 0.499:  # the compressible root is 0.33/beta below the incompressible one (measured 1.33e-3 at 0.499)
         expected = incompressible.breathing_frequency(RATIO)
         assert summary["results"]["breathing_frequency"] == pytest.approx(expected, rel=0.5 / _beta(nu))
-    assert summary["results"]["modes_below_breathing"] > 0
+    assert 0 < summary["results"]["modes_below_breathing"] <= exact_symmetric_modes_below_breathing(RATIO, nu)
     assert assert_finite_outputs(out) >= 3
 
 

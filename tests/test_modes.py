@@ -31,10 +31,10 @@ def exact_symmetric_modes_below_breathing(outer_ratio: float, nu: float) -> int:
         n += 2
 
 
-@pytest.mark.parametrize("nu, outer_ratio", [(0.48, 1.02), (0.3, 1.02), (0.45, 1.1)])
-def test_breathing_frequency_is_the_exact_root(tmp_path, nu, outer_ratio):
+@pytest.mark.parametrize("nu, outer_ratio, bound", [(0.48, 1.02, 2e-5), (0.3, 1.02, 4e-6), (0.45, 1.1, 2e-4)])
+def test_breathing_frequency_is_the_exact_root(tmp_path, nu, outer_ratio, bound):
     """The breathing mode of the octant is the root of det M: measured 1.9e-6, 3.7e-7 and 1.75e-5 (the thick shell),
-    asserted 2e-4 (the acceptance is 0.1 %).
+    each asserted at about ten times that (the acceptance is 0.1 %).
 
     It is found by its shape (n = 0, radial participation ~1), not its index:
     for the thin shells dozens of bending modes lie below it, as many as the
@@ -42,7 +42,7 @@ def test_breathing_frequency_is_the_exact_root(tmp_path, nu, outer_ratio):
     """
     summary = run_in_process(tmp_path, [f"material.poisson_ratio={nu}", f"geometry.outer_radius={outer_ratio * 1e-6}"], MODES)
     results = summary["results"]
-    assert summary["error"]["linear"]["breathing_frequency"] < 2e-4, summary["error"]
+    assert summary["error"]["linear"]["breathing_frequency"] < bound, summary["error"]
     breathing = results["modes"][results["breathing_mode_index"]]
     assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
     assert breathing["radial_participation"] > 0.99

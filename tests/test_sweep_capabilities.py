@@ -18,6 +18,7 @@ from mpi4py import MPI
 
 from conftest import HEADLINE, MPI_ENV, REPO, WORKBENCH, assert_png, command, wait_for_checkpoint
 from workbench.core.sweep import load_sweep, read_csv, run_sweep
+from workbench.references import breathing
 
 #: A coarse inflation a case: h = 0.12 R_I, one load step, p/mu = 0.001 (about 3 s each).
 COARSE = ["output.fields=false", "output.plots=false", "geometry.mesh_size=1.2e-7", "study.load_steps=1"]
@@ -250,13 +251,17 @@ def test_the_shear_modulus_trend_scales_as_the_thesis_says(tmp_path, monkeypatch
     collapse = [row for row in rows if row["study"] == "collapse"]
     modes = [row for row in rows if row["study"] == "modes"]
     assert [row["material.shear_modulus"] for row in collapse] == [row["material.shear_modulus"] for row in modes] == [20e6, 40e6]
+    linear = breathing.collapse_time_linear(1.02, 0.48)  # the thesis's pi/(2 omega_1) = 0.47015
     for row in collapse:
         assert row["error.radial_1d.collapse_time"] < 5e-3
-        assert 0.045 < row["collapse_time"] / row["reference.linear.collapse_time"] - 1 < 0.065
-        assert row["reference.linear.collapse_time"] == pytest.approx(0.47015, abs=1e-5)
+        # slower than the linear theory by the 1D nonlinear model's own excess (as tests/test_collapse.py checks)
+        excess = row["reference.radial_1d.collapse_time"] / linear - 1
+        assert excess > 0.04 and row["collapse_time"] / linear - 1 == pytest.approx(excess, abs=5e-3)
+        assert row["reference.linear.collapse_time"] == pytest.approx(linear, rel=1e-10)
     for row in modes:
         assert row["breathing_collapse_time"] == pytest.approx(collapse[0]["reference.linear.collapse_time"], rel=4e-4)
-    assert collapse[0]["reference.linear.collapse_time"] * collapse[0]["time_scale_s"] == pytest.approx(3.487e-9, rel=1e-3)
+    gamma = math.sqrt(1100 * 1e-6**2 / 20e6)  # rho R_I^2 / mu of the 20 MPa point, in seconds
+    assert collapse[0]["time_scale_s"] == pytest.approx(gamma, rel=1e-12)  # so t* = 0.47015 gamma = 3.487 ns
 
     (figure,) = seen
     assert figure["path"] == out / "trend_shear_modulus.png" and figure["ylabel"] == "collapse time (ns)"
