@@ -49,7 +49,7 @@ def test_collapse_from_near_the_limit_point_matches_nonlinear_1d(tmp_path):
 
     collapse = summary["results"]["collapse_time"]
     error = abs(collapse - motion.collapse_time) / motion.collapse_time
-    assert error < 1e-2 and error < 2e-3
+    assert error < 2e-3
     assert collapse / (period / 4) > 1.15  # far from the linear answer: the amplitude is large
 
     rows = list(csv.DictReader((out / "history.csv").read_text().splitlines()))

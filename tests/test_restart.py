@@ -102,13 +102,15 @@ def test_sigkill_then_resume_gives_the_uninterrupted_collapse(tmp_path, uninterr
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
     for key in ("collapse_time", "outer_collapse_time", "min_inner_displacement", "energy_drift"):
-        assert summary["results"][key] == pytest.approx(full_summary["results"][key], rel=1e-6), key
+        # round-off (the collapse time: 8e-14); 1e-9 leaves room for the energy drift, a difference of energies
+        assert summary["results"][key] == pytest.approx(full_summary["results"][key], rel=1e-9), key
     got, expected = summary["results"]["collapse_time"], full_summary["results"]["collapse_time"]
     assert abs(got / expected - 1) < 1e-12, f"restart error {abs(got / expected - 1):.1e}"  # round-off, not just 1e-6
     assert _history_steps(out) == list(range(31))
-    for row, full_row in zip(_history_rows(out), _history_rows(full_out)):  # the restored steps and the recomputed ones
+    # the restored steps and the recomputed ones, to the 12 digits history.csv keeps
+    for row, full_row in zip(_history_rows(out), _history_rows(full_out)):
         for key in ("time", "inner_radial_displacement", "total_energy"):
-            assert float(row[key]) == pytest.approx(float(full_row[key]), rel=1e-6, abs=1e-15), (row["step"], key)
+            assert float(row[key]) == pytest.approx(float(full_row[key]), rel=1e-10, abs=1e-15), (row["step"], key)
     resumed, full = _series_times(out), _series_times(full_out)
     assert resumed.keys() == full.keys() and len(resumed) == 4
     for name, times in resumed.items():

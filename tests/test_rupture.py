@@ -83,8 +83,8 @@ def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
 
 def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path, spawn):
     """A long unfolding run on a shared machine can be killed: SIGKILL after a checkpoint, then --resume,
-    gives the uninterrupted run's rim angles and energy (1e-6) and a history with every step 0..30 once (1.5 periods
-    of 20 steps): a history cut short at the kill, or a step written twice, fails. Full Newton to round-off (a
+    gives the uninterrupted run's rim angles and energy (round-off, asserted 1e-9) and a history with every step
+    0..30 once (1.5 periods of 20 steps): a history cut short at the kill, or a step written twice, fails. Full Newton to round-off (a
     Jacobian every iteration, step tolerance 0), so that the resumed run repeats the uninterrupted one; with the
     default reuse and tolerance they agree to that tolerance, which moves the small energy drift by 2e-5 of itself."""
     import signal
@@ -110,7 +110,7 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path, spawn):
     expected, got = (json.loads((d / "summary.json").read_text())["results"] for d in (full, killed))
     for key in ("final_rim_polar_angle", "min_rim_polar_angle", "max_rim_polar_angle", "initial_strain_energy",
                 "energy_drift", "end_time"):
-        assert got[key] == pytest.approx(expected[key], rel=1e-6), key
+        assert got[key] == pytest.approx(expected[key], rel=1e-9), key  # round-off: passes at 1e-10
     assert got["steps"] == expected["steps"] == 30
 
     def history(directory):
@@ -119,5 +119,6 @@ def test_rupture_killed_and_resumed_is_the_uninterrupted_run(tmp_path, spawn):
 
     rows, full_rows = history(killed), history(full)
     assert [int(row["step"]) for row in rows] == list(range(31))
-    for row, full_row in zip(rows, full_rows):  # the energy of every step, the restored ones and the recomputed ones
-        assert float(row["total_energy"]) == pytest.approx(float(full_row["total_energy"]), rel=1e-6), row["step"]
+    # the energy of every step, the restored ones and the recomputed ones, to the 12 digits history.csv keeps
+    for row, full_row in zip(rows, full_rows):
+        assert float(row["total_energy"]) == pytest.approx(float(full_row["total_energy"]), rel=1e-10), row["step"]

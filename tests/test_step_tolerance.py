@@ -60,8 +60,7 @@ def test_timing_accounts_for_the_run(tmp_path):
         assert set(part) == {"wall", "assembly", "solve", "other"}
         assert part["assembly"] > 0 and part["solve"] > 0 and part["other"] >= 0
         assert part["assembly"] + part["solve"] + part["other"] == pytest.approx(part["wall"], rel=1e-9)
-    for name in ("mesh", "forms", "other", "outputs", "total"):
-        assert timing[name] >= 0, name
+    assert timing["mesh"] > 0 and timing["total"] > timing["steps"]["wall"] > 0
     parts = sum(part["wall"] if isinstance(part, dict) else part for name, part in timing.items() if name != "total")
     assert parts == pytest.approx(timing["total"], rel=0.02, abs=0.2)
     assert timing["total"] <= summary["wall_time_s"] + 1e-6
