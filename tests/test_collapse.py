@@ -94,10 +94,10 @@ def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
 
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_collapse_time(tmp_path):
-    """mpirun -n 2 gives the serial collapse time to 1e-6."""
+    """mpirun -n 2 gives the serial collapse time: round-off (every result within 1e-12, measured), asserted 1e-10."""
     summaries = summaries_serial_and_two_ranks(tmp_path, COLLAPSE, [
         "output.fields=false", "study.end_periods=0.3", "geometry.mesh_size=1.2e-7"])
-    assert summaries[2]["results"]["collapse_time"] == pytest.approx(summaries[1]["results"]["collapse_time"], rel=1e-6)
+    assert summaries[2]["results"]["collapse_time"] == pytest.approx(summaries[1]["results"]["collapse_time"], rel=1e-10)
 
 
 @pytest.mark.slow

@@ -193,10 +193,11 @@ def test_ultrasound_follows_the_linear_resonance_curve(tmp_path, ratio):
 
 @pytest.mark.mpi
 def test_bubble_in_water_two_ranks(tmp_path):
-    """The volume-coupled terms allreduce their volumes and rank-one products: 2 ranks give the serial modes (1e-6)."""
+    """The volume-coupled terms allreduce their volumes and rank-one products: 2 ranks give the serial modes to
+    round-off (measured 1.0e-13), asserted 1e-11."""
     summaries = summaries_serial_and_two_ranks(tmp_path, BUBBLE, ["output.fields=false"])
     serial, parallel = (summaries[n]["results"]["breathing_frequency"] for n in (1, 2))
-    assert parallel == pytest.approx(serial, rel=1e-6)
+    assert parallel == pytest.approx(serial, rel=1e-11)
 
 
 def test_collapse_in_water_at_the_thesis_load_stops_at_buckling(tmp_path):

@@ -144,12 +144,13 @@ def test_above_limit_pressure_is_refused_before_meshing():
 
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_answer(tmp_path):
-    """mpirun -n 2 gives the serial summary values to 1e-6, and only rank 0 prints progress."""
+    """mpirun -n 2 gives the serial summary values to round-off (measured at most 1.9e-12, on the spreads, small
+    differences of radii), asserted 1e-10, and only rank 0 prints progress."""
     summaries = summaries_serial_and_two_ranks(tmp_path, HEADLINE, [])
     assert summaries[2]["ranks"] == 2
     assert summaries[2]["dofs"] == summaries[1]["dofs"]
     for key, value in summaries[1]["results"].items():
-        assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
+        assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-10, abs=1e-14), key
 
 
 def test_full_shell_at_a_coarse_mesh_gives_the_octant_answer(tmp_path):

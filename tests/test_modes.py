@@ -84,10 +84,10 @@ def test_mirroring_keeps_symmetric_fields_symmetric():
 
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_breathing_frequency(tmp_path):
-    """mpirun -n 2 finds the same breathing frequency as serial (1e-8)."""
+    """mpirun -n 2 finds the same breathing frequency as serial: round-off (measured 8e-15), asserted 1e-11."""
     summaries = summaries_serial_and_two_ranks(tmp_path, MODES, ["output.fields=false"])
     frequency = {ranks: summary["results"]["breathing_frequency"] for ranks, summary in summaries.items()}
-    assert frequency[2] == pytest.approx(frequency[1], rel=1e-8)
+    assert frequency[2] == pytest.approx(frequency[1], rel=1e-11)
 
 
 @pytest.mark.slow

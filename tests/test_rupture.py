@@ -50,12 +50,14 @@ def test_rupture_conserves_energy_and_writes_a_time_series(tmp_path):
 
 @pytest.mark.mpi
 def test_rupture_same_summary_under_mpi(tmp_path):
-    """Serial and mpirun -n 2 follow the same unfolding (10 steps): rim angles and energies to 1e-6."""
+    """Serial and mpirun -n 2 follow the same unfolding (10 steps): rim angles and energies to round-off (measured
+    5e-15), asserted 1e-10; the energy drift, a small difference of energies, 9.2e-10, asserted 1e-8."""
     sets = ["geometry.mesh_size=1e-7", "study.load_steps=2", "study.end_periods=0.5", "study.steps_per_period=20",
             "output.fields=false"]
     summaries = summaries_serial_and_two_ranks(tmp_path, RUPTURE, sets)
     for key, value in summaries[1]["results"].items():
-        assert summaries[2]["results"][key] == pytest.approx(value, rel=1e-6, abs=1e-12), key
+        rel = 1e-8 if key == "energy_drift" else 1e-10
+        assert summaries[2]["results"][key] == pytest.approx(value, rel=rel, abs=1e-14), key
 
 
 def test_rupture_of_the_inflated_shell_with_the_pressure_kept(tmp_path):
