@@ -144,9 +144,9 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycle({"a": {"b"}, "b": set()}) is None
 
 
-#: What in a test's source starts mpirun: the command helper with two ranks, mpirun itself, the serial-vs-two-ranks
-#: helper, a ladder's --ranks.
-STARTS_MPIRUN = re.compile(r"ranks\s*=\s*2|\"mpirun\"|summaries_serial_and_two_ranks|\"--ranks\"")
+#: What in a test's source starts mpirun: the command helper with two ranks (or with a parametrised count), mpirun
+#: itself, the serial-vs-two-ranks helper, a ladder's --ranks.
+STARTS_MPIRUN = re.compile(r"ranks\s*=\s*(2|ranks)\b|\"mpirun\"|summaries_serial_and_two_ranks|\"--ranks\"")
 
 
 def test_every_test_that_starts_mpirun_carries_the_mpi_marker():
