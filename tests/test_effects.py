@@ -48,18 +48,21 @@ def test_surface_tension_is_the_laplace_pressure(tmp_path):
 def test_gas_ambient_and_tension_equilibrium(tmp_path):
     """Gas (a global, volume-coupled pressure), ambient pressure and tension together match the 1D equilibrium.
 
-    The gas enters Newton's Jacobian as an exact rank-one term, so each load
-    step converges quadratically (at most 4 iterations), and its reported
-    pressure obeys p_g = P_g0 (V_0/V)^kappa with the reported cavity volume (to round-off). Measured 5.3e-6
-    from the 1D equilibrium, asserted 6e-5.
+    The gas and the tensions enter Newton's Jacobian exactly (a rank-one term and the surface energies' second
+    variation), so with a fresh Jacobian every iteration each load step converges quadratically: measured 3
+    iterations at every step, asserted at most 3. The inner displacement is the 1D equilibrium's (measured 5.3e-6,
+    asserted 6e-5), and the reported gas pressure is P_g0 (V_0/V)^kappa of the 1D solution's cavity
+    (V/V_0 = (1 + u_1D)^3): measured 3.7e-7, asserted 4e-6.
     """
-    summary = run_in_process(tmp_path, GAS + TENSION + ["study.load_steps=4"])
+    summary = run_in_process(tmp_path, GAS + TENSION + ["study.load_steps=4", "solver.refactor_every=1"])
     results = summary["results"]
     assert summary["effects_active"] == ["ambient", "gas", "surface_tension"]
     assert summary["error"]["radial_1d"]["inner_radial_displacement"] < 6e-5, summary["error"]
-    gas_pressure0 = 101325.0 + 2 * 0.5 / 1e-6 + 2 * 0.5 / 1.02e-6
-    expected = gas_pressure0 * results["cavity_volume_ratio"] ** -1.095
-    assert results["gas_pressure_pa"] == pytest.approx(expected, rel=1e-12)  # measured 2e-16
+    rows = list(csv.DictReader((tmp_path / "out" / "history.csv").read_text().splitlines()))
+    assert len(rows) == 4 and all(int(row["newton_iterations"]) <= 3 for row in rows), [r["newton_iterations"] for r in rows]
+    gas_pressure0 = 101325.0 + 2 * 0.5 / 1e-6 + 2 * 0.5 / 1.02e-6  # P_0 + the two Laplace pressures
+    inner_1d = summary["reference"]["radial_1d"]["inner_radial_displacement"]
+    assert results["gas_pressure_pa"] == pytest.approx(gas_pressure0 * (1 + inner_1d) ** (-3 * 1.095), rel=4e-6)
 
 
 @pytest.mark.fast
