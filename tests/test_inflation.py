@@ -36,11 +36,12 @@ def test_headline_case_matches_nonlinear_1d(tmp_path):
 
 
 def test_small_load_matches_linear_theory(tmp_path):
-    """At p = 1e-4 mu the 3D result is within 0.5 % of (2.117) (the linear theory's own error is 0.2 %)."""
+    """At p = 1e-4 mu the 3D result is within 0.5 % of (2.117) (measured 1.9e-3: the linear theory's own error) and
+    within 6e-5 of the 1D nonlinear solution (measured 5.7e-6 and 5.8e-6)."""
     summary = run_in_process(tmp_path, ["load.inner_pressure=2000.0"])
     for key in ("inner_radial_displacement", "outer_radial_displacement"):
         assert summary["error"]["linear"][key] < 5e-3
-        assert summary["error"]["radial_1d"][key] < 1e-4
+        assert summary["error"]["radial_1d"][key] < 6e-5
 
 
 def test_shell_mass_is_conserved(tmp_path):

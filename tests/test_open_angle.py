@@ -65,7 +65,10 @@ def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_a
     assert summary["error"]["full_shell"]["max_radial_displacement"] < 2e-3
     results = summary["results"]
     load = summary["reference"]["axial_resultant"]["inner_pressure"]
-    assert abs(results["support_reaction"]) < 1e-4 * load  # measured 6e-6
+    # measured at 2 pi/3 and pi/3: support 5.6e-6 and 5.7e-6 of the load, axial translation 6.4e-4 and 7.1e-4 of the
+    # inner displacement (the mesh's error, as the displacement's), rim angle change 3.0e-5 and 3.2e-5, inner
+    # displacement 1.8e-4 and 5.5e-4 from the full shell's
+    assert abs(results["support_reaction"]) < 1e-4 * load
     assert abs(results["axial_translation"]) < 1e-3 * results["inner_radial_displacement"]
     assert abs(results["rim_angle_change"]) < 1e-4
     full_shell = summary["reference"]["full_shell"]
@@ -87,6 +90,8 @@ def test_meridian_in_thesis_variables(tmp_path):
     scene = load_scene(EQUILIBRATED)
     state = radial.nonlinear_inflation(scene.pressure_ratio, scene.outer_ratio, scene.material.poisson_ratio)
     hoop = np.interp(table["R"], state.Y, state.tau_tt)
+    # measured: theta 3.8e-5 and r 5.9e-5 from the 1D state, tau_rth 0.55 % and the hoop stresses 1.3 % (median) of
+    # the hoop stress, the mesh's error in a stress; a swapped basis gives errors of order 100 %
     assert np.max(np.abs(table["theta"] - table["Theta"])) < 2e-4
     assert np.max(np.abs(table["r"] - np.interp(table["R"], state.Y, state.y))) < 1e-4
     assert np.max(np.abs(table["tau_rth"])) < 0.05 * hoop.max()
