@@ -81,7 +81,8 @@ def test_unstructured_ultrathin_mesh_is_flagged_not_trusted(tmp_path):
 
 def test_p1_one_element_converges_but_is_flagged(tmp_path):
     """P1, one element through the nu = 0.48 shell: Newton converges to an answer about 1 % off the 1D solution
-    (P2 on the same mesh: 7e-6). The summary marks it (reference_check failed) and run.log warns."""
+    (measured 9.8e-3, asserted between 3e-3 and 3e-2: P1's locking error, not a solver's; P2 on the same mesh:
+    7e-6). The summary marks it (reference_check failed) and run.log warns."""
     summary, log = run(tmp_path, "p1_one_element.toml")
     assert summary["converged"] is True
     error = summary["error"]["radial_1d"]["inner_radial_displacement"]
