@@ -156,18 +156,32 @@ def _as_output(d):
     return float(d) if np.ndim(d) == 0 else d
 
 
-def spheroidal_determinant(omega, n: int, outer_ratio: float, nu: float):
+def liquid_added_stiffness(omega, n: int, outer_ratio: float, liquid: float):
+    """q(omega) = liquid Y_O omega^2/(n + 1): the outer face's radial traction per unit radial displacement U(Y_O)
+    of an incompressible, inviscid liquid outside (potential flow, linear, no far field), liquid = rho_L/rho_s.
+
+    A degree-n displacement a(t) Y of the face r = R_O drives the potential phi = -R_O^(n+2) a' Y/((n + 1) r^(n+1)),
+    whose pressure at the face is p = rho_L R_O a''/(n + 1) Y (the Rayleigh-Plesset term rho_L R R'' at n = 0);
+    the traction -p e_r at frequency omega is rho_L R_O omega^2 a/(n + 1), in units of mu with lengths by R_I
+    and time by gamma: q U. It loads the normal displacement only, so torsional modes do not feel it.
+    """
+    return liquid * outer_ratio * np.asarray(omega) ** 2 / (n + 1.0)
+
+
+def spheroidal_determinant(omega, n: int, outer_ratio: float, nu: float, liquid: float = 0.0):
     """D(omega) = det of the traction-from-displacement block of the propagator, divided by (Y_O - 1)^2.
 
     n = 0: the single entry P[S, U] / (Y_O - 1).  Entire in omega (no poles);
-    zero at omega = 0 for n = 1 (rigid translation).
+    zero at omega = 0 for n = 1 (rigid translation).  With a liquid outside (liquid = rho_L/rho_s > 0) the
+    outer condition is S = q U, T = 0 (liquid_added_stiffness) instead of S = T = 0.
     """
     beta = _check(n, outer_ratio, nu, 0)
     H = outer_ratio - 1.0
     P, _ = _propagator(_spheroidal_state(n, omega, 1.0, beta), _spheroidal_state(n, omega, outer_ratio, beta))
+    q = liquid_added_stiffness(omega, n, outer_ratio, liquid)
     if n == 0:
-        return _as_output(P[..., 1, 0] / H)
-    d = P[..., 2, 0] * P[..., 3, 1] - P[..., 2, 1] * P[..., 3, 0]
+        return _as_output((P[..., 1, 0] - q * P[..., 0, 0]) / H)
+    d = (P[..., 2, 0] - q * P[..., 0, 0]) * P[..., 3, 1] - (P[..., 2, 1] - q * P[..., 0, 1]) * P[..., 3, 0]
     return _as_output(d / H**2)
 
 
@@ -237,6 +251,32 @@ def thin_shell_spheroidal(n: int, outer_ratio: float, nu: float, bending: bool =
     return math.sqrt(small * scale), upper
 
 
+def thin_shell_spheroidal_in_liquid(n: int, outer_ratio: float, nu: float, liquid: float) -> tuple[float, float]:
+    """Membrane (lower, upper) spheroidal frequencies of degree n of a thin shell in an incompressible liquid.
+
+    The membrane equations behind thin_shell_spheroidal (bending=False), tangential and radial,
+    (Omega^2 - (L - 1 + nu)) V + (1 + nu) W = 0 and L (1 + nu) V + (Omega^2 (1 + m) - 2 (1 + nu)) W = 0,
+    with the liquid's added mass m = liquid Y_O/((n + 1) H) (liquid = rho_L/rho_s, H = Y_O - 1) on the radial
+    one (Junger & Feit, Sound, Structures and Their Interaction, ch. 7, in the incompressible limit):
+
+        (1 + m) Omega^4 - [2 (1 + nu) + (1 + m)(L - 1 + nu)] Omega^2 + (1 - nu^2)(L - 2) = 0.
+
+    m = 0 is Lamb's membrane equation; n = 0 gives omega^2 (1 + m) = the membrane breathing omega^2. An
+    independent check of the exact frequency equation in its thin limit (error O(H/a)); lower is nan for n = 0.
+    """
+    _check(n, outer_ratio, nu, 0)
+    a, H = _mid_and_thickness(outer_ratio)
+    m = liquid * outer_ratio / ((n + 1.0) * H)
+    L = n * (n + 1.0)
+    A, B, C = 1.0 + m, 2.0 * (1.0 + nu) + (1.0 + m) * (L - 1.0 + nu), (1.0 - nu**2) * (L - 2.0)
+    big = (B + math.sqrt(B * B - 4.0 * A * C)) / (2.0 * A)
+    scale = 2.0 / ((1.0 - nu) * a * a)
+    upper = math.sqrt(big * scale)
+    if n == 0:
+        return math.nan, upper
+    return math.sqrt(max(C / (A * big), 0.0) * scale), upper
+
+
 def thin_shell_torsional(n: int, outer_ratio: float) -> float:
     """Membrane torsion of a spherical shell (Lamb 1882): omega^2 = (n - 1)(n + 2) c_T^2/a^2, a = (1 + Y_O)/2.
 
@@ -299,7 +339,7 @@ def _count(count: int) -> int:
     return int(count)
 
 
-def spheroidal_frequencies(n: int, outer_ratio: float, nu: float, count: int = 1) -> list[float]:
+def spheroidal_frequencies(n: int, outer_ratio: float, nu: float, count: int = 1, liquid: float = 0.0) -> list[float]:
     """The lowest `count` nonzero spheroidal frequencies of degree n >= 0, ascending.
 
     n = 0: the radial modes (breathing, then thickness modes), equal to
@@ -308,15 +348,20 @@ def spheroidal_frequencies(n: int, outer_ratio: float, nu: float, count: int = 1
     ("breathing-like") thin-shell branch.  n >= 2: for a thin shell the
     first two roots are the lower (bending/membrane) and upper
     (breathing-like/extensional) branches of thin_shell_spheroidal, then
-    the thickness modes.
+    the thickness modes.  liquid = rho_L/rho_s > 0: the same modes loaded by
+    an incompressible liquid outside (spheroidal_determinant); the scan's
+    step shrinks by the thin shell's added-mass factor, so the lowered
+    first roots are not stepped over.
     """
     _check(n, outer_ratio, nu, 0)
+    if not liquid >= 0.0:
+        raise ValueError(f"liquid = rho_L/rho_s must be >= 0, got {liquid}")
     count = _count(count)
     lower, upper = thin_shell_spheroidal(n, outer_ratio, nu)
-    est = upper if n <= 1 else lower
     _, H = _mid_and_thickness(outer_ratio)
+    est = (upper if n <= 1 else lower) / math.sqrt(1.0 + liquid * outer_ratio / ((n + 1.0) * H))
     step = min(est, math.pi / H) / _SCAN_PER_SPACING
-    return _scan(lambda w: spheroidal_determinant(w, n, outer_ratio, nu), step, count,
+    return _scan(lambda w: spheroidal_determinant(w, n, outer_ratio, nu, liquid), step, count,
                  fine=1 if n <= 1 else 2, coarse_step=math.pi / H / _SCAN_PER_SPACING)
 
 
