@@ -78,14 +78,21 @@ def kill_session(process: subprocess.Popen) -> None:
         time.sleep(0.1)
 
 
+def _default_sigint() -> None:
+    """In a spawned child: SIGINT as a terminal delivers it. A test suite started in the background by a shell
+    without job control (nohup ... &, cron) inherits SIGINT ignored, and the child would ignore Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture
 def spawn():
-    """subprocess.Popen in a session of its own (from REPO, MPI_ENV unless given); whatever of it still runs when the
-    test ends, passed or failed, is killed, so a failed wait cannot leave a run or mpirun's ranks behind."""
+    """subprocess.Popen in a session of its own (from REPO, MPI_ENV unless given), SIGINT at its default; whatever
+    of it still runs when the test ends, passed or failed, is killed, so a failed wait cannot leave a run or mpirun's
+    ranks behind."""
     sessions = []
 
     def start(argv: list[str], **options) -> subprocess.Popen:
-        options = {"cwd": REPO, "env": MPI_ENV, **options, "start_new_session": True}
+        options = {"cwd": REPO, "env": MPI_ENV, **options, "start_new_session": True, "preexec_fn": _default_sigint}
         sessions.append(subprocess.Popen(argv, **options))
         return sessions[-1]
 
