@@ -37,3 +37,8 @@ def unit_pressure_load(ctx: FormContext, group: str) -> ufl.Form:
 
     It is also d(enclosed volume)/du per sector copy (with the sign of enclosed_volume)."""
     return ufl.dot(current_normal(ctx), ctx.v) * ctx.ds_group(group)
+
+
+def weighted_pressure_load(ctx: FormContext, group: str, weight) -> ufl.Form:
+    """int w cof(F) N . v dA over ``group``: the load of a follower pressure distributed as the scalar field w."""
+    return weight * ufl.dot(current_normal(ctx), ctx.v) * ctx.ds_group(group)

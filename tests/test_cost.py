@@ -87,6 +87,7 @@ def test_the_rules_it_repeats_are_the_builders_rules():
     repeats so as not to import gmsh and DOLFINx."""
     from geometry import layered_shell, open_shell
     from geometry.shell import default_mesh_size
+    from workbench.fem import liquid_shapes
     from workbench.solvers import mixed
 
     for ratio in (1.002, 1.02, 1.1, 3.0):
@@ -95,6 +96,13 @@ def test_the_rules_it_repeats_are_the_builders_rules():
                                                                       layered_shell.LAYERED_MESH_SIZE)
     assert cost.GRADING_DISTANCE == open_shell.GRADING_DISTANCE
     assert cost.MIXED_FROM_POISSON == mixed.MIXED_FROM_POISSON
+    assert cost.LIQUID_MAX_AUTOMATIC_DEGREE == liquid_shapes.MAX_AUTOMATIC_DEGREE
+    for sets in ([], ["geometry.mesh_size=3e-7"], ["liquid.max_degree=5"], ["geometry.sector='full'"]):
+        scene = load_scene(RUNS / "modes.toml", ["liquid.density=1000", *sets])
+        g = scene.geometry
+        h = g.mesh_size / g.inner_radius if g.mesh_size else default_mesh_size(scene.outer_ratio)
+        degree = scene.liquid.max_degree or liquid_shapes.automatic_max_degree(scene.outer_ratio, h)
+        assert cost.liquid_shape_terms(scene) == len(liquid_shapes.sector_harmonics(g.sector, degree)), sets
 
 
 @pytest.mark.fast

@@ -88,6 +88,7 @@ class Liquid:
 
     density_ratio: float  # ρ_L/ρ
     viscosity: float  # μ_L/(μ γ)
+    max_degree: int  # the highest shape degree given an added mass (modes study); 0: from the mesh
 
 
 @dataclass(frozen=True)
@@ -229,7 +230,8 @@ def _effects(scene: Scene) -> Effects:
         active=scene.effects_active,
         ambient=scene.ambient.pressure / mu if scene.ambient else None,
         gas=Gas(scene.gas.polytropic_index, gas_pressure(scene) / mu) if scene.gas else None,
-        liquid=Liquid(liquid.density / scene.material.density, liquid.viscosity / (mu * tau)) if liquid else None,
+        liquid=Liquid(liquid.density / scene.material.density, liquid.viscosity / (mu * tau),
+                      liquid.max_degree) if liquid else None,
         surface_tension=SurfaceTension(tension.inner / (mu * R_I), tension.outer / (mu * R_I)) if tension else None,
         ultrasound=Ultrasound(sound.amplitude / mu, 2 * math.pi * sound.frequency * tau) if sound else None,
         shell_viscosity=scene.shell_viscosity.viscosity / (mu * tau) if scene.shell_viscosity else None,

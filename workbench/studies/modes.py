@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 
+from geometry.shell import default_mesh_size
 from workbench.core import checks
 from workbench.core.ladder import P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, H, Ladder, vary
 from workbench.core.model import Model, resolve
@@ -28,7 +29,7 @@ from workbench.core.results import relative_error, relative_errors
 from workbench.core.scene import Scene
 from workbench.core.schema import field, ge, gt, le
 from workbench.core.spherical import bubble_reference
-from workbench.fem import compat, effects
+from workbench.fem import compat, effects, liquid_shapes
 from workbench.fem.coupling import GlobalCoupling
 from workbench.fem.fields import ModeWriter
 from workbench.fem.modal import modal_forms
@@ -50,29 +51,47 @@ def validate(scene: Scene) -> None:
 
 
 def target_omega(model: Model) -> float:
-    """The shift: study.target_frequency, or the thin-membrane breathing estimate (1/gamma)."""
+    """The shift: study.target_frequency, or the thin-membrane breathing estimate (1/gamma); with effects and no
+    target_frequency the run shifts to the linear bubble's breathing root instead."""
     if model.numerics.eigen.target is not None:
         return model.numerics.eigen.target
     return breathing.membrane_frequency(model.geometry.outer_ratio, model.material.poisson_ratio)
 
 
-def effect_rank_one(model: Model, problem: ShellProblem) -> tuple[list, list]:
-    """Rank-one parts of the modal stiffness (gas) and mass (liquid added mass) at the current state."""
+def liquid_max_degree(model: Model) -> int:
+    """liquid.max_degree, or the degree the mesh resolves on the outer face (liquid_shapes.automatic_max_degree)."""
+    if model.effects.liquid.max_degree:
+        return model.effects.liquid.max_degree
+    ratio = model.geometry.outer_ratio
+    return liquid_shapes.automatic_max_degree(ratio, model.geometry.mesh_size or default_mesh_size(ratio))
+
+
+def effect_rank_one(model: Model, problem: ShellProblem, log) -> tuple[list, list]:
+    """Rank-one parts of the modal stiffness (gas) and mass (the liquid's added mass: the breathing motion's
+    Rayleigh-Plesset term and the shapes' potential flow, degrees 1..liquid_max_degree) at the current state."""
     stiffness = problem.coupling.rank_one() if problem.coupling else []
     mass = []
     if model.effects.liquid:
         at_rest = [compat.function(problem.disc.V, name) for name in ("velocity", "acceleration")]
-        liquid = GlobalCoupling((effects.liquid_term(model.effects, problem.disc, *at_rest),), problem.disc)
+        term = effects.liquid_term(model.effects, problem.disc, *at_rest)
+        liquid = GlobalCoupling((term,), problem.disc)
         liquid.update()
-        mass = liquid.rank_one(stiffness=0.0, mass=1.0)
+        degree = liquid_max_degree(model)
+        shapes = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio,
+                                                term.radius(liquid.values), degree)
+        mass = liquid.rank_one(stiffness=0.0, mass=1.0) + shapes
+        log(f"liquid: added mass of the breathing motion and of the shapes of degree 1..{degree} on the outer face "
+            f"({len(mass)} rank-one terms of the mass)")
     return stiffness, mass
 
 
 def exact_frequency(kind: str, degree: int, omega: float, model: Model) -> float | None:
-    """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch)."""
+    """The exact hollow-sphere frequency of this family nearest omega (lower/upper spheroidal branch), with the
+    liquid's loading when the scene has a liquid (the other effects are not in it)."""
     ratio, nu = model.geometry.outer_ratio, model.material.poisson_ratio
+    liquid = model.effects.liquid.density_ratio if model.effects.liquid else 0.0
     if kind == "spheroidal":
-        roots = sphere_modes.spheroidal_frequencies(degree, ratio, nu, count=2)
+        roots = sphere_modes.spheroidal_frequencies(degree, ratio, nu, count=2, liquid=liquid)
     elif kind == "torsional" and degree >= 2:
         roots = sphere_modes.torsional_frequencies(degree, ratio, nu, count=1)
     else:
@@ -111,9 +130,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     K, M, bcs = matrices(problem, terms)
     # Each pressure dof adds one negative eigenvalue to K - sigma M (its block is negative definite, Haynsworth).
     pressure_negatives = problem.pressure_field.dofs if problem.pressure_field else 0
-    low_rank_K, low_rank_M = effect_rank_one(model, problem)
+    low_rank_K, low_rank_M = effect_rank_one(model, problem, log)
     bubble = bubble_reference(scene) if model.effects.active else None
-    omega_target = target_omega(model) if bubble is None else breathing_frequency(bubble).real * tau
+    omega_target = target_omega(model) if bubble is None or eigen.target else breathing_frequency(bubble).real * tau
     count = eigen.count
     log(f"modes: {count} eigenpairs nearest omega = {omega_target:.6g} "
         f"({omega_target / (2 * math.pi * tau) / 1e6:.4g} MHz)"
@@ -168,6 +187,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "modes": modes,
         "mode_groups": [_with_exact(group, model) for group in group_modes(modes)],
     }
+    if model.effects.liquid:
+        results["liquid_max_degree"] = liquid_max_degree(model)
     if prestressed:
         unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K) - pressure_negatives
         results["stable"] = unstable == 0
@@ -175,7 +196,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"stability of the loaded state: {'stable' if unstable == 0 else 'UNSTABLE'} "
             f"({unstable} negative eigenvalues of the tangent stiffness, by matrix inertia)")
     if not prestressed and found:
-        below = count_below(K, M, omega_b ** 2 * (1 - 1e-6)) - pressure_negatives
+        sigma = omega_b ** 2 * (1 - 1e-6)  # the mass's rank-one parts enter K - sigma M as -sigma c b b^T
+        below = count_below(K, M, sigma, low_rank_K=low_rank_K + [(-sigma * c, b) for c, b in low_rank_M])
+        below -= pressure_negatives
         rigid = 6 if not bcs else 0
         results["modes_below_breathing"] = below - rigid
         log(f"matrix inertia: {below - rigid} elastic modes below the breathing mode"
