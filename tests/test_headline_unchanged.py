@@ -2,8 +2,9 @@
 
 Regression values, not evidence of correctness: tests/data/headline_before_restructure.json holds, per
 scene, every leaf of ``results``, ``reference`` and ``error`` of the summaries written by the commit before
-the restructure (19b04f8). The independent checks of those numbers (1D and linear references, exact
-sphere modes) live in the other tests. Each scene runs serially through the command line, without plots
+the restructure (19b04f8), except the scenes the file's ``changed_since`` names: those were regenerated when
+their physics changed on purpose, for the reason it gives. The independent checks of those numbers (1D and
+linear references, exact sphere modes) live in the other tests. Each scene runs serially through the command line, without plots
 or fields (they do not change a number: checked on 19b04f8 itself).
 
 Regenerate the file from a directory of summaries, ``<dir>/<scene>/summary.json``:
