@@ -144,6 +144,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     settings = dynamics_settings(model.numerics, dt, end)
     rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(model.effects, disc, velocity, acceleration)) \
         if model.effects.active else None
+    if model.effects.liquid:
+        log("note: the liquid loads the breathing motion (its volume) only: shapes of degree n >= 1 move without "
+            "their added mass rho_L R_O/(n + 1) here (the modes study carries it)")
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
     writer = FieldWriter(disc, problem.material, out.directory, warn=out.warn) if scene.output.fields else None
     recorder = CollapseRecorder(out.history(), problem, dynamics, model, Snapshots(writer, scene.output.snapshot_every))
