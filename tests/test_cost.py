@@ -190,9 +190,11 @@ def _peak_and_estimate(tmp_path, sets: list[str]) -> tuple[float, float]:
     out = tmp_path / "out"
     args = [*WORKBENCH, "run", str(HEADLINE), "--out", str(out), "--quiet", "--set", "output.fields=false",
             "--set", "output.plots=false", *(item for key in sets for item in ("--set", key))]
-    child = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    assert status == 0, child.stderr.read().decode()
+    with open(tmp_path / "stderr.txt", "w+") as stderr:  # a file, not a pipe: a full pipe would block the child
+        child = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=stderr)
+        _, status, usage = os.wait4(child.pid, 0)
+        stderr.seek(0)
+        assert status == 0, stderr.read()
     return usage.ru_maxrss * 1024, json.loads((out / "summary.json").read_text())["cost_estimate"]["memory_bytes"]
 
 
