@@ -16,7 +16,7 @@ import time
 import pytest
 from mpi4py import MPI
 
-from conftest import HEADLINE, REPO, WORKBENCH, command, run_in_process
+from conftest import HEADLINE, REPO, command, run_in_process, run_process
 from workbench.core import cost
 from workbench.core.model import resolve
 from workbench.core.prepare import prepare
@@ -183,26 +183,35 @@ def test_a_run_logs_the_estimate_and_keeps_it_in_its_summary(tmp_path):
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["cost_estimate"] == estimate
 
 
+#: `python -m workbench ARGS` that writes its own peak resident set (VmHWM, kB) to the file named first. Not
+#: os.wait4's ru_maxrss: Linux gives a child the high-water mark of the memory it was forked from (kept at its
+#: exec), so a child of a test process that had grown to 1 GB reported 1 GB.
+PEAK_WRAPPER = """
+import atexit, re, runpy, sys
+path = sys.argv.pop(1)
+def write_peak():
+    with open(path, "w") as handle:
+        handle.write(re.search(r"VmHWM:\\s+(\\d+) kB", open("/proc/self/status").read()).group(1))
+atexit.register(write_peak)
+runpy.run_module("workbench", run_name="__main__", alter_sys=True)
+"""
+
+
 def _peak_and_estimate(tmp_path, sets: list[str]) -> tuple[float, float]:
-    """A serial `workbench run` as a child process: its peak resident set (os.wait4) and its summary's estimate."""
-    import os
-
-    out = tmp_path / "out"
-    args = [*WORKBENCH, "run", str(HEADLINE), "--out", str(out), "--quiet", "--set", "output.fields=false",
-            "--set", "output.plots=false", *(item for key in sets for item in ("--set", key))]
-    with open(tmp_path / "stderr.txt", "w+") as stderr:  # a file, not a pipe: a full pipe would block the child
-        child = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=stderr)
-        _, status, usage = os.wait4(child.pid, 0)
-        stderr.seek(0)
-        assert status == 0, stderr.read()
-    return usage.ru_maxrss * 1024, json.loads((out / "summary.json").read_text())["cost_estimate"]["memory_bytes"]
+    """A serial `workbench run` as a child process: its own peak resident set (bytes) and its summary's estimate."""
+    out, peak = tmp_path / "out", tmp_path / "peak_kb"
+    args = [sys.executable, "-c", PEAK_WRAPPER, str(peak), "run", str(HEADLINE), "--out", str(out), "--quiet",
+            "--set", "output.fields=false", "--set", "output.plots=false",
+            *(item for key in sets for item in ("--set", key))]
+    result = run_process(args, timeout=600)
+    assert result.returncode == 0, result.stderr
+    return int(peak.read_text()) * 1024, json.loads((out / "summary.json").read_text())["cost_estimate"]["memory_bytes"]
 
 
-def test_the_memory_estimate_is_the_measured_peak_within_a_factor_two(tmp_path):
-    """The refusal is on memory, so the estimate must stay near a real run's peak: far below it a run that cannot
-    fit starts, far above it a run that fits is refused. At 49k DOFs the estimate (0.71 GB) was 1.22x the peak
-    (0.58 GB) on an idle machine, but one run beside another test suite peaked at 0.97 GB (the estimate 0.73x it),
-    with a normal log and no form compiled (the cause was not found). So the estimate is not a strict upper bound,
-    and the test asks what holds: within a factor two either way."""
+def test_the_memory_estimate_bounds_the_measured_peak_from_above(tmp_path):
+    """The refusal is on memory, so the estimate must not fall below a real run's peak (else a run that cannot
+    fit starts) nor far above it (else a run that fits is refused). Measured: 1.04x the peak (0.30 GB) at 12k DOFs,
+    1.22x (0.58 GB) at 49k, 1.36x at 177k. The run here is the 49k one, where the estimate's margin (22 %) is
+    not in the imports' share of memory, which the machine decides; the bounds are 1x and 2x."""
     peak, estimate = _peak_and_estimate(tmp_path, ["geometry.mesh_size=4e-8"])
-    assert peak / 2 <= estimate <= 2 * peak, (peak / 1e9, estimate / 1e9)
+    assert peak <= estimate <= 2 * peak, (peak / 1e9, estimate / 1e9)
