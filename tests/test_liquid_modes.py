@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
+from workbench.fem import liquid_shapes
 from workbench.references import sphere_modes
 
 MODES = REPO / "runs" / "modes.toml"
@@ -37,7 +38,8 @@ def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path
     for degree, bound in ((0, 1e-5), (2, 4e-5), (4, 8e-4), (6, 2e-3)):
         assert errors[degree] < bound, (degree, errors)
     results = summary["results"]
-    assert results["liquid_max_degree"] == 16 and results["modes_below_breathing"] == 2
+    assert results["liquid_max_degree"] == liquid_shapes.automatic_max_degree(RATIO, 0.06)
+    assert results["modes_below_breathing"] == 2
     assert summary["error"]["bubble_linear"]["breathing_frequency"] < 1e-5
 
 
