@@ -64,10 +64,13 @@ def test_energy_is_conserved_with_rho_inf_one(tmp_path):
 
     At p = 1e-3 mu: the compressive swing (0.5 % hoop strain) stays below the
     shell's buckling strain (about 0.7 %). At the thesis's load it does not,
-    non-spherical modes grow, and energy is no longer a test of the integrator.
+    non-spherical modes grow, and energy is no longer a test of the integrator. Each step is solved to the
+    schema's default Newton tolerance (1e-10 |u|): without numerical damping the Newton errors of the steps
+    add up, and at the headline scene's 1e-8 they make a drift of 1.4e-4 (measured) here.
     """
     summary = run_in_process(tmp_path, ["study.rho_inf=1.0", "study.end_periods=5", "geometry.mesh_size=1.2e-7",
-                                        "load.inner_pressure=2e4", "study.load_steps=2"], COLLAPSE)
+                                        "load.inner_pressure=2e4", "study.load_steps=2",
+                                        "study.newton_step_tolerance=1e-10"], COLLAPSE)
     assert summary["results"]["energy_drift"] < 1e-4
     assert summary["error"]["radial_1d"]["period"] < 2e-3
 
@@ -78,10 +81,11 @@ def test_failed_step_stops_with_reason_and_keeps_the_history(tmp_path):
 
     Two Newton iterations a step with one Jacobian for 1000 of them: the load is small (p = 1e-4 mu in one
     step) so that the inflation converges within the two allowed, and a step whose Jacobian has grown
-    stale fails (at step 26 today). The history holds the released state and every step before the failed
+    stale fails (at step 26 today) to reach the schema's default step tolerance (1e-10 |u|; the headline
+    scene's 1e-8 is reached in two iterations throughout). The history holds the released state and every step before the failed
     one, readable, the last at the time the message names."""
     summary = run_in_process(tmp_path, ["study.refactor_every=1000", "solver.max_iterations=2", "load.inner_pressure=2e3",
-                                        "study.load_steps=1", *SHORT], COLLAPSE)
+                                        "study.load_steps=1", "study.newton_step_tolerance=1e-10", *SHORT], COLLAPSE)
     assert summary["converged"] is False and "results" not in summary
     failed = re.search(r"the time step from t = (\S+) \(step (\d+)\) failed: SNES DIVERGED", summary["failure"])
     assert failed, summary["failure"]

@@ -1,8 +1,8 @@
 """Fast tier: the time steps' Newton tolerance, the residual without its vanishing lifting, and ``timing``.
 
-Each step's Newton solve stops at an estimated error of study.newton_step_tolerance |u| (default 1e-10)
-instead of at round-off; these tests hold the answer to the round-off solve's and show the iterations
-it saves. The residual skips the Dirichlet lifting where the iterate already holds the prescribed
+Each step's Newton solve stops at an estimated error of study.newton_step_tolerance |u| (default 1e-10,
+1e-8 in the headline scene) instead of at round-off; these tests hold the answer to the round-off solve's
+and show the iterations it saves. The residual skips the Dirichlet lifting where the iterate already holds the prescribed
 values (there it adds exactly zero), and must still apply it where it does not.
 """
 
@@ -27,25 +27,30 @@ def _newton_iterations(directory) -> list[int]:
         return [int(row["newton_iterations"]) for row in csv.DictReader(handle)][1:]
 
 
-@pytest.mark.fast
-def test_step_tolerance_keeps_the_round_off_answer_in_fewer_iterations(tmp_path):
-    """The coarse collapse at the default step tolerance against the same run solved to round-off (tolerance 0).
+#: (study.newton_step_tolerance, bounds on the relative changes of collapse time, outer collapse time, most compressed
+#: inner displacement and energy drift, the fraction of the round-off solve's Newton iterations allowed). Measured on
+#: the coarse collapse: at 1e-10 (the schema's default) 4e-10, 4e-10, 3.2e-9, 1.1e-6 and 4.2 against 4.6 iterations a
+#: step; at 1e-8 (the headline scene's) 6.6e-7, 6.6e-7, 5.6e-6, 1.2e-4 and 3.2 against 4.6. Bounds about ten times
+#: those, all far below the time step's own error against the 1D reference (7e-4).
+TOLERANCES = {1e-10: ((5e-9, 5e-9, 5e-8, 1.5e-5), 1.0), 1e-8: ((7e-6, 7e-6, 6e-5, 1.5e-3), 0.8)}
 
-    Measured relative changes: collapse times 4e-10, the most compressed inner displacement 3.2e-9, the
-    energy drift (itself a small difference of energies) 1.1e-6; asserted at about ten times those (5e-9,
-    5e-8, 1.5e-5), all far below the time step's own error against the 1D reference (7e-4). The tolerance
-    saves Newton iterations: measured 4.2 against 4.6 a step; fewer in total is asserted.
-    """
+
+@pytest.mark.fast
+@pytest.mark.parametrize("tolerance", sorted(TOLERANCES))
+def test_step_tolerance_keeps_the_round_off_answer_in_fewer_iterations(tmp_path, tolerance):
+    """The coarse collapse at a step tolerance against the same run solved to round-off (tolerance 0): the answer
+    moves by far less than the integrator's error, and the tolerance saves Newton iterations (at 1e-8 more than a
+    fifth of them)."""
     loose, exact = tmp_path / "loose", tmp_path / "exact"
     loose.mkdir(), exact.mkdir()
-    default = run_in_process(loose, COARSE, COLLAPSE)
+    default = run_in_process(loose, [*COARSE, f"study.newton_step_tolerance={tolerance}"], COLLAPSE)
     round_off = run_in_process(exact, [*COARSE, "study.newton_step_tolerance=0"], COLLAPSE)
-    for key, rel in (("collapse_time", 5e-9), ("outer_collapse_time", 5e-9), ("min_inner_displacement", 5e-8),
-                     ("energy_drift", 1.5e-5)):
+    bounds, fraction = TOLERANCES[tolerance]
+    for key, rel in zip(("collapse_time", "outer_collapse_time", "min_inner_displacement", "energy_drift"), bounds):
         assert default["results"][key] == pytest.approx(round_off["results"][key], rel=rel), key
     saved, full = _newton_iterations(loose), _newton_iterations(exact)
     assert len(saved) == len(full) == 30
-    assert sum(saved) < sum(full), (np.mean(saved), np.mean(full))
+    assert sum(saved) < fraction * sum(full), (np.mean(saved), np.mean(full))
 
 
 @pytest.mark.fast

@@ -79,17 +79,19 @@ class Measures:
         return {f"{face}_radial_displacement": self._sum(self._radial_integral[face]) / self._area[face]
                 for face in ("inner", "outer")}
 
+    def radial_profile(self) -> dict[str, float]:
+        """The radial means and their RMS spreads on both faces of a closed shell (four of the measures, the
+        ones a time step records)."""
+        profile = self.radial_means()
+        for face in ("inner", "outer"):
+            self._mean[face].value = profile[f"{face}_radial_displacement"]
+            profile[f"{face}_spread"] = float(np.sqrt(max(self._sum(self._deviation[face]), 0.0) / self._area[face]))
+        return profile
+
     def evaluate(self) -> ShellMeasures:
         """The measures of a closed shell at the current displacement."""
-        means = self.radial_means()
-        spread = {}
-        for face in ("inner", "outer"):
-            self._mean[face].value = means[f"{face}_radial_displacement"]
-            spread[face] = float(np.sqrt(max(self._sum(self._deviation[face]), 0.0) / self._area[face]))
         return ShellMeasures(
-            **means,
-            inner_spread=spread["inner"],
-            outer_spread=spread["outer"],
+            **self.radial_profile(),
             cavity_volume_ratio=self._sum(self._cavity) / self._cavity_reference,
             shell_volume_ratio=self._sum(self._shell_current) / self._shell_reference,
             shell_volume_ratio_boundary=self._sum(self._enclosed) / self._shell_reference,

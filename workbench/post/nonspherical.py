@@ -41,6 +41,9 @@ FLAG_FRACTION = 0.01
 ROUND_OFF = 1e-13
 #: Eigenpairs computed near the shift in the modal check.
 CHECK_MODES = 8
+#: SLEPc's relative tolerance of the modal check's eigenpairs: the verdict needs the sign and the degree, the log
+#: five digits of omega^2 (they agree with a 1e-10 solve to 1e-11 on the headline's state).
+MODAL_CHECK_TOLERANCE = 1e-8
 
 
 def degree_columns(max_degree: int = MAX_DEGREE) -> list[str]:
@@ -141,7 +144,7 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     while count_below(K, M, -shift, symmetrize=True):
         shift *= 4.0
     K.axpy(shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-    pairs = solve_eigenproblem(K, M, 1e-3 * scale, CHECK_MODES, symmetric=False)
+    pairs = solve_eigenproblem(K, M, 1e-3 * scale, CHECK_MODES, symmetric=False, tol=MODAL_CHECK_TOLERANCE)
     start = time.perf_counter()
     classifier = ModeClassifier(disc, rigid_omega=0.0)
     modes = []

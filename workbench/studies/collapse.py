@@ -84,17 +84,15 @@ class CollapseRecorder:
         self.compressed_state = disc.u.vector.copy()
 
     def record(self, step: int, t: float, iterations: int) -> None:
-        m = self._measures.evaluate()
+        m = self._measures.radial_profile()
         kinetic = self._disc.sector_copies * compat.assemble_scalar(self._dynamics.kinetic, self._disc.comm)
         strain_energy = self._measures.strain_energy()
-        if m.inner_radial_displacement < self.compressed_inner:
-            self.compressed_inner, self.compressed_time = m.inner_radial_displacement, t
+        if m["inner_radial_displacement"] < self.compressed_inner:
+            self.compressed_inner, self.compressed_time = m["inner_radial_displacement"], t
             self._disc.u.vector.copy(self.compressed_state)
         self.history.append({
             "step": step, "time": t, "time_s": t * self._time_s,
-            "inner_radial_displacement": m.inner_radial_displacement,
-            "outer_radial_displacement": m.outer_radial_displacement,
-            "inner_spread": m.inner_spread, "outer_spread": m.outer_spread,
+            **m,
             "kinetic_energy": kinetic, "strain_energy": strain_energy, "total_energy": kinetic + strain_energy,
             "total_energy_j": (kinetic + strain_energy) * self._energy_j,
             "newton_iterations": iterations,
