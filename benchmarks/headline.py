@@ -92,14 +92,16 @@ def main() -> None:
     cpu_ratios = [a["cpu"] / b["cpu"] for a, b in zip(records["baseline"], records["this checkout"])]
     agreement = abs(times["this checkout"] / times["baseline"] - 1)
     loads = [r["load"] for runs in records.values() for r in runs]
+    busy = [r["cpu"] / r["wall"] for runs in records.values() for r in runs]
     notes = [f"{SCENE}{' (smoke: coarse mesh, 0.3 periods)' if args.smoke else ''}, serial, {pairs} counted pairs "
              f"after a warm-up pair, baseline {args.baseline}.",
              f"Wall-time ratio baseline / this checkout, pair by pair: median {statistics.median(ratios):.2f}x "
              f"(min {min(ratios):.2f}x, max {max(ratios):.2f}x); CPU-time ratio median "
              f"{statistics.median(cpu_ratios):.2f}x.",
              f"Collapse times agree to {agreement:.1e} (relative).",
-             f"1-minute load average after each run: {min(loads):.2f}-{max(loads):.2f} (2 cores; above 1 another "
-             "process shared the CPU)."]
+             f"1-minute load average after each run: {min(loads):.2f}-{max(loads):.2f} on 2 cores; a run keeps "
+             f"{min(busy):.2f}-{max(busy):.2f} of them busy itself (CPU s / wall s: its BLAS threads), so a load up "
+             "to that is the run's own."]
     print(harness.text_table(COLUMNS, rows) + "\n\n" + "\n".join(notes))
     if agreement > 1e-5:
         raise SystemExit(f"the two trees' collapse times differ by {agreement:.1e}, more than 1e-5")
