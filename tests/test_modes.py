@@ -119,11 +119,21 @@ def test_buckling_pressure_is_zoellys_within_thin_shell_accuracy(tmp_path):
     h = 0.08, 0.05 and 0.035 R_I, extrapolated 1.031: thin-shell theory
     neglects O(H/R) effects (through-thickness strain, prebuckling rotation),
     so a few percent above it is right and 10 % means an under-resolved mode.
+
+    The shape-stability model (exact in angle, converged in the radius; workbench/reduced/shape_stability.py)
+    gives 1.0271 times Zoelly at n = 12: 1.35 % below the 3D study at this mesh size, 0.4 % below the 3D
+    Richardson limit; asserted within 1.5 % of the 3D result and at the same degree.
     """
+    from workbench.reduced import shape_stability
+
     summary = run_in_process(tmp_path, [], REPO / "runs" / "buckling.toml")
-    ratio = summary["results"]["buckling_pressure_ratio"] / summary["reference"]["zoelly"]["buckling_pressure_ratio"]
+    zoelly = summary["reference"]["zoelly"]["buckling_pressure_ratio"]
+    ratio = summary["results"]["buckling_pressure_ratio"] / zoelly
     assert 1.0 < ratio < 1.06
     assert 9 <= summary["results"]["buckling_mode_degree"] <= 15  # thin-shell theory: n ~ 12.4 for H/R = 0.02
+    shapes, degree = shape_stability.buckling_pressure(1.02, 0.48, range(2, 20), 1.5 * zoelly)
+    assert shapes == pytest.approx(summary["results"]["buckling_pressure_ratio"], rel=0.015)
+    assert degree == summary["results"]["buckling_mode_degree"]
 
 
 def quasi_static_breathing_shift(pressure_ratio: float, outer_ratio: float, nu: float) -> float:

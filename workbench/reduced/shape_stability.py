@@ -1,0 +1,321 @@
+"""Shape stability of the shell about its radially symmetric state: frequencies, buckling and Floquet multipliers.
+
+A model independent of the 3D mesh: the equations of the compressible
+neo-Hookean shell (the workbench's W = (I1 - 3)/2 + (J^(-2 beta) - 1)/(2 beta),
+units of mu) linearised about a radially symmetric state r(R), exact in angle
+(one spherical-harmonic degree n at a time) and discretised in the radius by
+the Lagrange elements of references/radial_grid.py. Nondimensional as there:
+lengths by R_I, stresses by mu, time by gamma = sqrt(rho R_I^2 / mu).
+
+Derivation (here, not from the thesis). About the state with deformation
+gradient F0 = diag(lam_r, lam_t, lam_t) in the spherical basis, a perturbation
+du has the energy 1/2 int Grad du : A : Grad du dV with A = d^2 W / dF^2 at F0
+(initial-stress terms included),
+
+    A_iJkL = d_ik d_JL + 2 beta j F0^-1_Ji F0^-1_Lk + j F0^-1_Jk F0^-1_Li,   j = det(F0)^(-2 beta).
+
+Spheroidal perturbations of degree n, axisymmetric without loss of
+generality (the state is spherically symmetric, so every order m has the
+same operators): du = U(R) P_n(cos Theta) e_R + V(R) dP_n/dTheta e_Theta, whose
+gradient has the five components
+
+    G_RR = U' P,  G_RTheta = (U - V) P_Theta / R,  G_ThetaR = V' P_Theta,
+    G_ThetaTheta = (V P_ThetaTheta + U P) / R,  G_PhiPhi = (U P + V P_Theta cot Theta) / R,
+
+all polynomial in x = cos Theta (P_Theta^2 = (1 - x^2) P_n'^2, P_ThetaTheta =
+-x P_n' + (1 - x^2) P_n'', P_Theta cot Theta = -x P_n'), so that the angular
+integrals are exact by Gauss-Legendre quadrature in x with n + 2 points. The
+mass is int (U^2 P^2 + V^2 P_Theta^2) R^2 dR dx; the liquid's added mass (linear
+potential flow outside the outer face, the pressure rho_L R_O a''/(n + 1) on a
+normal displacement a P_n) adds (rho_L / rho) Y_O^3 / (n + 1) int P^2 dx to the
+outer radial node. A follower pressure on a face adds p times the Hessian of
+the volume the face encloses (exact: the volume of a surface of revolution is
+a cubic in the face's displacement). Everything is per 2 pi of azimuth.
+
+Floquet: about the 1D nonlinear free motion u(R, t) released from the
+inflated state (references/radial_grid.py's energy and Verlet integration),
+the perturbation obeys M q'' + K(u(t)) q = 0. Over one period T of the base
+motion (from the first to the third zero crossing of the inner face's
+displacement, references/radial_dynamics.py) the monodromy matrix
+maps (q, q') at 0 to T; its eigenvalues are the Floquet multipliers, and a
+degree whose largest |multiplier| exceeds 1 grows by that factor per period.
+Velocity Verlet on the pair (base, perturbation) keeps the multipliers of a
+stable degree on the unit circle (the scheme is symplectic). The 1D base
+motion rings with its own thickness modes, so it is periodic only to the
+extent that they are small; the multipliers are those of the breathing
+period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import legendre as npleg
+from scipy.linalg import eigh
+
+from workbench.references.breathing import breathing_frequency
+from workbench.references.radial_dynamics import radial_collapse
+from workbench.references.radial_grid import RadialGrid, radial_grid, static_inflation
+
+#: Radial grid: elements of this thickness (R_I) at most, of degree DEGREE. On the thesis's shell (one element)
+#: the n = 2, 6, 14 frequencies come to 4e-9 of the exact ones and the degree-14 Floquet growth to 1e-4 of a grid
+#: of twice the degree; on R_O/R_I = 1.5 (five elements) n = 2-12 to 2e-7.
+ELEMENT_THICKNESS, DEGREE = 0.1, 4
+#: Verlet step as a fraction of its stability limit 2 / omega_max.
+CFL = 0.5
+
+# Components of Grad du: (row, column) in the spherical basis (R, Theta, Phi) = (0, 1, 2).
+_RR, _RT, _TR, _TT, _PP = (0, 0), (0, 1), (1, 0), (1, 1), (2, 2)
+
+
+def _angular(n: int) -> dict[str, np.ndarray]:
+    """P_n, P_Theta, P_ThetaTheta and P_Theta cot Theta at the Gauss points in x = cos Theta, and the weights."""
+    x, w = npleg.leggauss(n + 2)
+    c = np.zeros(n + 1)
+    c[n] = 1.0
+    dP, d2P = npleg.legval(x, npleg.legder(c)), npleg.legval(x, npleg.legder(c, 2))
+    s2 = 1.0 - x ** 2
+    return {"P": npleg.legval(x, c), "Pt": -np.sqrt(s2) * dP, "Ptt": -x * dP + s2 * d2P, "Pcot": -x * dP, "w": w}
+
+
+def _tangent(lam_r: np.ndarray, lam_t: np.ndarray, beta: float) -> np.ndarray:
+    """A between the five components (in the order RR, RTheta, ThetaR, ThetaTheta, PhiPhi) at each point."""
+    f = np.stack([lam_r, lam_t, lam_t], axis=-1)
+    j = (lam_r * lam_t ** 2) ** (-2.0 * beta)
+    components = (_RR, _RT, _TR, _TT, _PP)
+    A = np.zeros(lam_r.shape + (5, 5))
+    for a, (i, J) in enumerate(components):
+        for b, (k, L) in enumerate(components):
+            value = float(i == k and J == L)
+            if i == J and k == L:
+                value = value + 2.0 * beta * j / (f[..., i] * f[..., k])
+            if J == k and L == i:
+                value = value + j / (f[..., i] * f[..., J])
+            A[..., a, b] = value
+    return A
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeModel:
+    """The degree-n operators on a radial grid: K(u) and M on the 2 N nodal values (U then V), per 2 pi."""
+
+    n: int
+    nu: float
+    grid: RadialGrid
+    mass: np.ndarray  # (2N, 2N)
+    _B: np.ndarray  # (points, 5, 2N): the components of Grad du at each (radius, angle) point
+    _weights: np.ndarray  # (points,): w_R R^2 w_x
+    _radial_point: np.ndarray  # (points,): the radial quadrature point of each point
+
+    @property
+    def size(self) -> int:
+        return self.mass.shape[0]
+
+    def stiffness(self, u: np.ndarray | None = None) -> np.ndarray:
+        """K about the radial state of nodal displacement u (the grid's dofs; default the stress-free state)."""
+        u = np.zeros(self.grid.ndof) if u is None else u
+        e_r, e_t = self.grid.strains(u)
+        A = _tangent(1.0 + e_r, 1.0 + e_t, self.grid.beta)[self._radial_point] * self._weights[:, None, None]
+        return self._B.reshape(-1, self.size).T @ (A @ self._B).reshape(-1, self.size)
+
+    def pressure_stiffness(self, face: str, y: float) -> np.ndarray:
+        """Hessian in (U, V) of the volume enclosed by ``face`` ("inner" or "outer") at current radius y, per 2 pi,
+        on the face's two nodal values: a follower pressure p inside it adds -p times this, outside +p times it."""
+        node = 0 if face == "inner" else self.grid.ndof - 1
+        H = _volume_hessian(self.n, y)
+        K = np.zeros((self.size, self.size))
+        index = [node, self.grid.ndof + node]
+        K[np.ix_(index, index)] = H
+        return K
+
+
+def shape_model(n: int, outer_ratio: float, nu: float, liquid: float = 0.0, elements: int | None = None,
+                degree: int = DEGREE) -> ShapeModel:
+    """The degree-n (n >= 1) spheroidal model of the shell 1 <= Y <= outer_ratio, Poisson ratio nu; ``liquid`` is
+    rho_L / rho of a liquid outside (0: vacuum); ``elements`` through the thickness (default: ELEMENT_THICKNESS)."""
+    if n < 1:
+        raise ValueError(f"shape degree n must be >= 1 (n = 0 is the radial motion itself), got {n}")
+    if elements is None:
+        elements = math.ceil((outer_ratio - 1.0) / ELEMENT_THICKNESS - 1e-9)
+    grid = radial_grid(outer_ratio, nu, elements, degree)
+    ang = _angular(n)
+    N, Yq = grid.ndof, grid.Yq
+    zero = np.zeros_like(grid.Nq)
+    # Per radial point: (component, radial operator on U, on V), times the angular function of each.
+    G = grid.Nq / Yq[:, None]
+    rows = [
+        ((grid.Dq, zero), ("P", None)),  # RR: U' P
+        ((G, -G), ("Pt", "Pt")),  # RTheta: (U - V) P_Theta / R
+        ((zero, grid.Dq), (None, "Pt")),  # ThetaR: V' P_Theta
+        ((G, G), ("P", "Ptt")),  # ThetaTheta: (U P + V P_ThetaTheta) / R
+        ((G, G), ("P", "Pcot")),  # PhiPhi: (U P + V P_Theta cot Theta) / R
+    ]
+    nq, nx = Yq.size, ang["w"].size
+    B = np.zeros((nq, nx, 5, 2 * N))
+    for c, ((on_u, on_v), (f_u, f_v)) in enumerate(rows):
+        if f_u:
+            B[:, :, c, :N] = on_u[:, None, :] * ang[f_u][None, :, None]
+        if f_v:
+            B[:, :, c, N:] = on_v[:, None, :] * ang[f_v][None, :, None]
+    weights = (grid.wq * Yq ** 2)[:, None] * ang["w"][None, :]
+    mass = np.zeros((2 * N, 2 * N))
+    mass[:N, :N] = grid.M * np.sum(ang["w"] * ang["P"] ** 2)
+    mass[N:, N:] = grid.M * np.sum(ang["w"] * ang["Pt"] ** 2)
+    mass[N - 1, N - 1] += liquid * outer_ratio ** 3 / (n + 1) * np.sum(ang["w"] * ang["P"] ** 2)
+    return ShapeModel(n, nu, grid, mass, B.reshape(nq * nx, 5, 2 * N), weights.reshape(-1),
+                      np.repeat(np.arange(nq), nx))
+
+
+def _volume_hessian(n: int, y: float) -> np.ndarray:
+    """Hessian of the volume / 2 pi enclosed by the sphere of radius y displaced by a P_n e_R + b dP_n/dTheta e_Theta,
+    in (a, b). The volume of the surface of revolution, -1/2 int s^2 dz/dTheta dTheta (s, z its cylindrical radius
+    and height), is a cubic in (a, b), so central differences of step h give its Hessian at 0 exactly."""
+    theta, w = npleg.leggauss(4 * n + 16)
+    theta, w = 0.5 * math.pi * (theta + 1.0), 0.5 * math.pi * w
+    c = np.zeros(n + 1)
+    c[n] = 1.0
+    x = np.cos(theta)
+    P, Pt = npleg.legval(x, c), -np.sin(theta) * npleg.legval(x, npleg.legder(c))
+    Ptt = -x * npleg.legval(x, npleg.legder(c)) + np.sin(theta) ** 2 * npleg.legval(x, npleg.legder(c, 2))
+
+    def volume(a: float, b: float) -> float:
+        r, dr = y + a * P, a * Pt  # radial position and its Theta-derivative
+        t, dt = b * Pt, b * Ptt  # tangential displacement and its Theta-derivative
+        s = r * np.sin(theta) + t * np.cos(theta)
+        dz = dr * np.cos(theta) - r * np.sin(theta) - dt * np.sin(theta) - t * np.cos(theta)
+        return float(-0.5 * np.sum(w * s ** 2 * dz))
+
+    h = 0.1 * y  # any step is exact for a cubic; a large one keeps the differences clear of rounding
+    H = np.empty((2, 2))
+    H[0, 0] = (volume(h, 0) + volume(-h, 0) - 2 * volume(0, 0)) / h ** 2
+    H[1, 1] = (volume(0, h) + volume(0, -h) - 2 * volume(0, 0)) / h ** 2
+    H[0, 1] = H[1, 0] = (volume(h, h) - volume(h, -h) - volume(-h, h) + volume(-h, -h)) / (4 * h ** 2)
+    return H
+
+
+def frequencies_squared(model: ShapeModel, u: np.ndarray | None = None, load: np.ndarray | None = None) -> np.ndarray:
+    """omega^2 of K(u) (+ ``load``, a pressure stiffness) against M, ascending (negative: unstable)."""
+    K = model.stiffness(u)
+    if load is not None:
+        K = K + load
+    return eigh(K, model.mass, eigvals_only=True)
+
+
+def static_state(grid: RadialGrid, inner_pressure: float = 0.0, outer_pressure: float = 0.0,
+                 max_iterations: int = 40) -> np.ndarray:
+    """The radial equilibrium under follower pressures p/mu on the faces: f(u) = p_i y_1^2 e_1 - p_o y_N^2 e_N, by
+    Newton's method from the inflated (or stress-free) state; ValueError if it does not converge (a limit point)."""
+    u = static_inflation(inner_pressure, grid) if inner_pressure else np.zeros(grid.ndof)
+    if not outer_pressure:
+        return u
+    Y_O = grid.outer_ratio
+    for _ in range(max_iterations):
+        r = grid.internal_force(u)
+        r[0] -= inner_pressure * (1.0 + u[0]) ** 2
+        r[-1] += outer_pressure * (Y_O + u[-1]) ** 2
+        K = grid.stiffness(u)
+        K[0, 0] -= 2.0 * inner_pressure * (1.0 + u[0])
+        K[-1, -1] += 2.0 * outer_pressure * (Y_O + u[-1])
+        du = np.linalg.solve(K, -r)
+        u = u + du
+        if np.linalg.norm(du) <= 1e-14 * max(np.linalg.norm(u), 1e-300):
+            return u
+    raise ValueError(f"the radial equilibrium at outer pressure p/mu = {outer_pressure:.4g} did not converge")
+
+
+def loaded_frequencies_squared(model: ShapeModel, inner_pressure: float = 0.0, outer_pressure: float = 0.0
+                               ) -> np.ndarray:
+    """omega^2 of degree n held static at the radial equilibrium under the given follower pressures (p/mu)."""
+    u = static_state(model.grid, inner_pressure, outer_pressure)
+    load = -inner_pressure * model.pressure_stiffness("inner", 1.0 + u[0]) \
+        + outer_pressure * model.pressure_stiffness("outer", model.grid.outer_ratio + u[-1])
+    return frequencies_squared(model, u, load)
+
+
+def lowest_deforming(model: ShapeModel, outer_pressure: float) -> float:
+    """The lowest omega^2 of degree n at the radial equilibrium under outer pressure p/mu, past n = 1's
+    translation (which stays at 0)."""
+    values = loaded_frequencies_squared(model, outer_pressure=outer_pressure)
+    return float(values[1] if model.n == 1 else values[0])
+
+
+def buckling_pressure(outer_ratio: float, nu: float, degrees: range, upper: float, elements: int | None = None,
+                      degree: int = DEGREE) -> tuple[float, int]:
+    """The smallest outer follower pressure p/mu (below ``upper``) at which a degree in ``degrees`` has omega^2 = 0,
+    and that degree, by bisection on the sign of its lowest omega^2 (to 1e-10 of p)."""
+    best = (math.inf, -1)
+    for n in degrees:
+        model = shape_model(n, outer_ratio, nu, elements=elements, degree=degree)
+        if lowest_deforming(model, upper) > 0:
+            continue
+        low, high = 0.0, upper
+        while high - low > 1e-10 * high:
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if lowest_deforming(model, mid) > 0 else (low, mid)
+        best = min(best, (high, n))
+    if not math.isfinite(best[0]):
+        raise ValueError(f"no degree in {degrees.start}..{degrees.stop - 1} buckles below p/mu = {upper}")
+    return best
+
+
+@dataclass(frozen=True)
+class FloquetResult:
+    """The multipliers of one degree over one period of the base motion."""
+
+    n: int
+    period: float  # nondimensional, of the base motion
+    multipliers: np.ndarray  # complex, the monodromy matrix's eigenvalues
+    steps: int
+
+    @property
+    def growth_per_period(self) -> float:
+        """The largest |multiplier|: the factor a degree-n shape grows by in one period (1: stable)."""
+        return float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def growth_rate(self) -> float:
+        """log(growth per period) / period, per gamma."""
+        return math.log(self.growth_per_period) / self.period
+
+
+def _base_acceleration(grid: RadialGrid):
+    M_inv = np.linalg.inv(grid.M)
+    return lambda u: -M_inv @ grid.internal_force(u)
+
+
+def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> FloquetResult:
+    """The Floquet multipliers of degree n about the free radial motion released at rest from the equilibrium
+    at inner pressure p/mu (the collapse study's initial state), over one period of that motion; the Verlet step
+    is ``cfl`` times its stability limit."""
+    grid = model.grid
+    u0 = static_inflation(inner_pressure, grid)
+    omega_max = max(math.sqrt(max(frequencies_squared(model, w)[-1], 0.0)) for w in (u0, np.zeros_like(u0), -u0))
+    omega_max = max(omega_max, *(math.sqrt(max(eigh(grid.stiffness(w), grid.M, eigvals_only=True)[-1], 0.0))
+                                 for w in (u0, -u0)))
+    h_max = cfl * 2.0 / omega_max
+    linear_period = 2.0 * math.pi / breathing_frequency(grid.outer_ratio, model.nu)
+    period = radial_collapse(inner_pressure, grid.outer_ratio, model.nu, end_time=2.0 * linear_period,
+                             elements=grid.elements, degree=grid.degree).period
+    steps = math.ceil(period / h_max)
+    h = period / steps
+    accel = _base_acceleration(grid)
+    M_inv = np.linalg.inv(model.mass)
+    size = model.size
+    X = np.hstack([np.eye(size), np.zeros((size, size))])  # perturbation positions of the 2 size columns
+    Y = np.hstack([np.zeros((size, size)), np.eye(size)])  # and velocities
+    u, v = u0.copy(), np.zeros_like(u0)
+    a = accel(u)
+    Q = -M_inv @ model.stiffness(u) @ X
+    for _ in range(steps):
+        v = v + 0.5 * h * a
+        Y = Y + 0.5 * h * Q
+        u = u + h * v
+        X = X + h * Y
+        a = accel(u)
+        Q = -M_inv @ model.stiffness(u) @ X
+        v = v + 0.5 * h * a
+        Y = Y + 0.5 * h * Q
+    monodromy = np.vstack([X, Y])
+    return FloquetResult(model.n, period, np.linalg.eigvals(monodromy), steps)
