@@ -10,10 +10,13 @@ free radial motion, the Floquet multipliers of an undisturbed shell, which must 
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import run_in_process, summaries_serial_and_two_ranks
 from workbench.reduced import shape_stability as shapes
 from workbench.references import sphere_modes
 
@@ -100,3 +103,55 @@ def test_floquet_growth_of_the_headline_release_is_degree_fourteen():
     assert growth[14] == pytest.approx(190.4, rel=0.01)
     halved = shapes.floquet(shapes.shape_model(14, THIN, NU), inner_pressure=0.01, cfl=0.5 * shapes.CFL)
     assert halved.growth_per_period == pytest.approx(growth[14], rel=1e-4)
+
+
+SCENE = Path(__file__).resolve().parents[1] / "runs" / "shape_stability.toml"
+
+
+def test_the_study_reports_each_degree_and_checks_its_grid(tmp_path):
+    """runs/shape_stability.toml over degrees 13-14: each degree's growth and rate in the summary and floquet.csv
+    agree with the model called directly, the period is the 1D motion's, and the stress-free frequency of every
+    degree is checked against the exact equation (the reference check passes, at about 4e-9)."""
+    import csv
+
+    summary = run_in_process(tmp_path, ["study.degrees=[13, 14]"], SCENE)
+    results = summary["results"]
+    direct = shapes.floquet(shapes.shape_model(14, THIN, NU), inner_pressure=0.01)
+    assert results["degrees"]["14"]["growth_per_period"] == pytest.approx(direct.growth_per_period, rel=1e-12)
+    assert results["period"] == pytest.approx(direct.period, rel=1e-12)
+    assert results["fastest_degree"] == 14 and results["unstable_degrees"] == [13, 14]
+    assert summary["reference_check"]["passed"] and summary["reference_check"]["error"] < 1e-7
+    assert summary["cost_estimate"]["cells"] is None  # no mesh
+    with open(tmp_path / "out" / "floquet.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(row["degree"]) for row in rows] == [13, 14]
+    assert float(rows[1]["growth_per_period"]) == pytest.approx(direct.growth_per_period, rel=1e-11)
+
+
+@pytest.mark.parametrize("sets, field", [
+    (["study.degrees=[1, 4]"], "study.degrees"),
+    (["study.degrees=[6, 4]"], "study.degrees"),
+    (["load.inner_pressure=0"], "load.inner_pressure"),
+    (["load.inner_pressure=5e6"], "load.inner_pressure"),  # above the limit pressure
+    (["liquid.density=1000"], "[liquid]"),  # not modelled about a moving shell: refused, never ignored
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, sets, field):
+    """Each bad scene stops in prepare with a one-line error naming the field; no output directory is made."""
+    from workbench.core.prepare import prepare
+
+    with pytest.raises(ValueError, match=re.escape(field)):
+        prepare(SCENE, sets)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_multipliers(tmp_path):
+    """mpirun -n 2 gives the serial answer: every rank computes the same 1D model and rank 0 writes. LAPACK's results
+    differ at round-off between the two launches (its threads): the growth agrees to 1e-12 (asserted), the
+    stress-free frequency, an eigenvalue of the thin shell's ill-conditioned pencil, to 2.3e-10 (measured; asserted
+    1e-9, far below its 4e-9 error against the exact equation), the verdicts exactly."""
+    summaries = summaries_serial_and_two_ranks(tmp_path, SCENE, ["study.degrees=[6, 6]"])
+    serial, parallel = summaries[1]["results"], summaries[2]["results"]
+    for key, rel in (("growth_per_period", 1e-12), ("growth_rate", 1e-12), ("stress_free_omega", 1e-9)):
+        assert parallel["degrees"]["6"][key] == pytest.approx(serial["degrees"]["6"][key], rel=rel), key
+    assert parallel["unstable_degrees"] == serial["unstable_degrees"] == [6]

@@ -54,7 +54,8 @@ thick shell only the margin is left. Runs on several ranks are not modelled (eac
 Time steps (collapse, rupture): the end time over the step, from ``study.end_time`` or ``study.end_periods`` and
 ``study.time_step`` or ``study.steps_per_period``, the period being the linear breathing period the study uses (with
 effects, the thin-shell period of shell, gas and liquid); an adaptive step counts its initial step. The
-liquid-crystal studies have no mesh and choose their own steps (at most 10^6): only the base memory is estimated.
+liquid-crystal studies and the shape-stability study have no mesh and choose their own steps: only the base memory
+is estimated.
 """
 
 from __future__ import annotations
@@ -174,11 +175,12 @@ class _Mesh:
     layers: float
 
 
-def estimate(scene: Scene) -> Cost:
+def estimate(scene: Scene, meshed: bool = True) -> Cost:
     """The scene's cells, DOFs, peak memory (bytes) and time steps, from its keys alone (module docstring).
 
-    In float64 without floating-point errors: a count that overflows becomes OVERFLOW, which refuse_large refuses."""
-    if scene.material.model == "liquid-crystal":
+    ``meshed`` False: the study builds no mesh (``Study.meshed``), only the base memory is estimated. In float64
+    without floating-point errors: a count that overflows becomes OVERFLOW, which refuse_large refuses."""
+    if not meshed or scene.material.model == "liquid-crystal":
         return Cost(None, None, int(BASE_MEMORY), None)
     with np.errstate(all="ignore"):
         degree = scene.solver.element_degree

@@ -37,7 +37,7 @@ def prepare(path: str | Path, overrides: Sequence[str] = (), allow_large: bool =
     study = registry.study(scene.study.type)
     registry.check_scope(scene, study)
     study.validate(scene)
-    cost = estimate(scene)
+    cost = estimate(scene, meshed=study.meshed)
     if not allow_large:
         refuse_large(scene, cost)
     return Prepared(scene, study, resolve(scene), cost)

@@ -78,7 +78,7 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
     out.write_text("resolved_scene.toml", scene.to_toml())
     out.write_json("provenance.json", provenance(comm, argv))
     out.log(f"{scene.name}: study {scene.study.type} -> {out.directory}")
-    cost = estimate_cost(scene)
+    cost = estimate_cost(scene, meshed=study.meshed)
     out.log(f"cost estimate: {cost.describe()}")
     summary = {"study": scene.study.type, "scene": scene.name, "ranks": comm.size,
                "effects_active": list(scene.effects_active), "nondimensional": scene_numbers(scene),

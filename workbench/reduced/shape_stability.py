@@ -48,6 +48,7 @@ period.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -66,10 +67,6 @@ ELEMENT_THICKNESS, DEGREE = 0.1, 4
 #: Verlet step as a fraction of its stability limit 2 / omega_max.
 CFL = 0.5
 
-# Components of Grad du: (row, column) in the spherical basis (R, Theta, Phi) = (0, 1, 2).
-_RR, _RT, _TR, _TT, _PP = (0, 0), (0, 1), (1, 0), (1, 1), (2, 2)
-
-
 def _angular(n: int) -> dict[str, np.ndarray]:
     """P_n, P_Theta, P_ThetaTheta and P_Theta cot Theta at the Gauss points in x = cos Theta, and the weights."""
     x, w = npleg.leggauss(n + 2)
@@ -80,20 +77,25 @@ def _angular(n: int) -> dict[str, np.ndarray]:
     return {"P": npleg.legval(x, c), "Pt": -np.sqrt(s2) * dP, "Ptt": -x * dP + s2 * d2P, "Pcot": -x * dP, "w": w}
 
 
+#: The five components of Grad du, in this order: RR, RTheta, ThetaR, ThetaTheta, PhiPhi; the diagonal ones and the
+#: direction (0 radial, 1 and 2 hoop) of each.
+_DIAGONAL = np.array([0, 3, 4])
+_DIRECTION = np.array([0, 1, 1])
+
+
 def _tangent(lam_r: np.ndarray, lam_t: np.ndarray, beta: float) -> np.ndarray:
-    """A between the five components (in the order RR, RTheta, ThetaR, ThetaTheta, PhiPhi) at each point."""
-    f = np.stack([lam_r, lam_t, lam_t], axis=-1)
+    """A between the five components at each point: the identity (d_ik d_JL), 2 beta j / (f_i f_k) between the
+    diagonal components, and j / (f_i f_J) between a component (i, J) and its transpose (J, i) (a diagonal one is
+    its own), with f = (lam_r, lam_t, lam_t) and j = (lam_r lam_t^2)^(-2 beta)."""
     j = (lam_r * lam_t ** 2) ** (-2.0 * beta)
-    components = (_RR, _RT, _TR, _TT, _PP)
+    inverse = np.stack([1.0 / lam_r, 1.0 / lam_t], axis=-1)[..., _DIRECTION]  # 1/f of the diagonal components
     A = np.zeros(lam_r.shape + (5, 5))
-    for a, (i, J) in enumerate(components):
-        for b, (k, L) in enumerate(components):
-            value = float(i == k and J == L)
-            if i == J and k == L:
-                value = value + 2.0 * beta * j / (f[..., i] * f[..., k])
-            if J == k and L == i:
-                value = value + j / (f[..., i] * f[..., J])
-            A[..., a, b] = value
+    A[..., range(5), range(5)] = 1.0
+    A[..., _DIAGONAL[:, None], _DIAGONAL[None, :]] += 2.0 * beta * j[..., None, None] * inverse[..., :, None] \
+        * inverse[..., None, :]
+    A[..., _DIAGONAL, _DIAGONAL] += j[..., None] * inverse ** 2
+    A[..., 1, 2] += j / (lam_r * lam_t)
+    A[..., 2, 1] += j / (lam_r * lam_t)
     return A
 
 
@@ -280,6 +282,19 @@ class FloquetResult:
         return math.log(self.growth_per_period) / self.period
 
 
+@functools.lru_cache(maxsize=64)
+def release_period(inner_pressure: float, outer_ratio: float, nu: float, elements: int, degree: int) -> float:
+    """The period of the free radial motion released at rest from the equilibrium at inner pressure p/mu (the
+    1D motion's first to third zero crossing of the inner displacement; the same for every degree, so kept)."""
+    linear_period = 2.0 * math.pi / breathing_frequency(outer_ratio, nu)
+    period = radial_collapse(inner_pressure, outer_ratio, nu, end_time=2.0 * linear_period, elements=elements,
+                             degree=degree).period
+    if not math.isfinite(period):
+        raise ValueError(f"the radial motion released from p/mu = {inner_pressure:.4g} did not complete a period in "
+                         f"{2.0 * linear_period:.4g} (two linear periods)")
+    return period
+
+
 def _base_acceleration(grid: RadialGrid):
     M_inv = np.linalg.inv(grid.M)
     return lambda u: -M_inv @ grid.internal_force(u)
@@ -295,9 +310,7 @@ def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> Floqu
     omega_max = max(omega_max, *(math.sqrt(max(eigh(grid.stiffness(w), grid.M, eigvals_only=True)[-1], 0.0))
                                  for w in (u0, -u0)))
     h_max = cfl * 2.0 / omega_max
-    linear_period = 2.0 * math.pi / breathing_frequency(grid.outer_ratio, model.nu)
-    period = radial_collapse(inner_pressure, grid.outer_ratio, model.nu, end_time=2.0 * linear_period,
-                             elements=grid.elements, degree=grid.degree).period
+    period = release_period(inner_pressure, grid.outer_ratio, model.nu, grid.elements, grid.degree)
     steps = math.ceil(period / h_max)
     h = period / steps
     accel = _base_acceleration(grid)

@@ -33,6 +33,7 @@ class Study:
     ``run(scene, out)`` returns its part of summary.json. ``mixed``: it solves the mixed
     displacement-pressure form (``workbench.solvers.mixed``) that ``solver.formulation`` may resolve to
     near nu = 1/2. ``checkpoints``: it honours ``output.checkpoint_every`` and ``workbench run --resume``.
+    ``meshed``: it builds a mesh (the cost estimate counts its cells and DOFs; a reduced model builds none).
     ``target_error``: the relative error of the ladder's quantity the standard preset must be within
     (with a factor 2 to spare)."""
 
@@ -44,6 +45,7 @@ class Study:
     sectors: tuple[str, ...] = CLOSED_SECTORS
     mixed: bool = False
     checkpoints: bool = False
+    meshed: bool = True
     fields: tuple[Field, ...] = ()
     exact_reference: str | None = None
     ladder: Ladder | None = None

@@ -22,6 +22,7 @@ MODULES = (
     "workbench.studies.rupture",
     "workbench.reduced.rayleigh_plesset",
     "workbench.reduced.lc_trends",
+    "workbench.reduced.shape_study",
 )
 
 STUDIES: tuple[Study, ...] = tuple(importlib.import_module(name).STUDY for name in MODULES)
