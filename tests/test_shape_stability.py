@@ -91,6 +91,24 @@ def test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies(
 
 
 @pytest.mark.slow
+def test_floquet_in_water_of_an_undisturbed_shell_gives_the_liquid_loaded_frequencies():
+    """In water and released from a vanishing load: the base period is the liquid-loaded breathing period of the exact
+    equation (measured 5e-6, the 1D grid's own error), every multiplier lies on the unit circle (7e-13), and the
+    three lowest degree-2 frequencies of the exact liquid-loaded equation reappear as exp(+-i omega T) (measured
+    5e-10, 3.7e-8 and 2.7e-4 of omega T). This checks the added mass that follows the moving outer face and the
+    Stormer-Verlet step with a time-dependent mass in their zero-amplitude limit."""
+    model = shapes.shape_model(2, THIN, NU, liquid=WATER)
+    result = shapes.floquet(model, inner_pressure=1e-9)
+    breathing = sphere_modes.spheroidal_frequencies(0, THIN, NU, liquid=WATER)[0]
+    assert result.period == pytest.approx(2 * math.pi / breathing, rel=3e-5)
+    assert np.abs(result.multipliers) == pytest.approx(1.0, abs=1e-9)
+    angles = np.abs(np.angle(result.multipliers))
+    for omega in sphere_modes.spheroidal_frequencies(2, THIN, NU, count=3, liquid=WATER):
+        wrapped = math.remainder(omega * result.period, 2 * math.pi)
+        assert np.min(np.abs(angles - abs(wrapped))) < 1e-3 * omega * result.period
+
+
+@pytest.mark.slow
 def test_floquet_growth_of_the_headline_release_is_degree_fourteen():
     """The thesis's shell released from p = 0.01 mu: degree 2 is stable over a period (|mu| = 1), degree 14 grows
     fastest of 12, 14 and 16 (measured 75.5, 190.4 and 140.7 a period), the degree that dominates the 3D headline
@@ -133,7 +151,8 @@ def test_the_study_reports_each_degree_and_checks_its_grid(tmp_path):
     (["study.degrees=[6, 4]"], "study.degrees"),
     (["load.inner_pressure=0"], "load.inner_pressure"),
     (["load.inner_pressure=5e6"], "load.inner_pressure"),  # above the limit pressure
-    (["liquid.density=1000"], "[liquid]"),  # not modelled about a moving shell: refused, never ignored
+    (["liquid.density=1000", "liquid.viscosity=1e-3"], "liquid.viscosity"),  # inviscid only: refused, never ignored
+    (["ambient.pressure=1e5"], "[ambient]"),  # no ambient pressure in the base motion
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, sets, field):
     """Each bad scene stops in prepare with a one-line error naming the field; no output directory is made."""

@@ -33,14 +33,14 @@ the volume the face encloses (exact: the volume of a surface of revolution is
 a cubic in the face's displacement). Everything is per 2 pi of azimuth.
 
 Floquet: about the 1D nonlinear free motion u(R, t) released from the
-inflated state (references/radial_grid.py's energy and Verlet integration),
-the perturbation obeys M q'' + K(u(t)) q = 0. Over one period T of the base
+inflated state (references/radial_grid.py's energy; in a liquid, with the
+Rayleigh-Plesset pressure on the outer face), the perturbation obeys
+(M(t) q')' + K_eff(t) q = 0 (``floquet``). Over one period T of the base
 motion (from the first to the third zero crossing of the inner face's
-displacement, references/radial_dynamics.py) the monodromy matrix
-maps (q, q') at 0 to T; its eigenvalues are the Floquet multipliers, and a
+displacement) the monodromy matrix maps (q, M q') at 0 to T; its eigenvalues are the Floquet multipliers, and a
 degree whose largest |multiplier| exceeds 1 grows by that factor per period.
-Velocity Verlet on the pair (base, perturbation) keeps the multipliers of a
-stable degree on the unit circle (the scheme is symplectic). The 1D base
+Stormer-Verlet on the perturbation keeps the multipliers of a stable degree
+on the unit circle (the scheme is symplectic). The 1D base
 motion rings with its own thickness modes, so it is periodic only to the
 extent that they are small; the multipliers are those of the breathing
 period.
@@ -48,7 +48,6 @@ period.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -56,8 +55,8 @@ import numpy as np
 from numpy.polynomial import legendre as npleg
 from scipy.linalg import eigh
 
-from workbench.references.breathing import breathing_frequency
-from workbench.references.radial_dynamics import radial_collapse
+from workbench.references import sphere_modes
+from workbench.references.radial_dynamics import hermite_roots
 from workbench.references.radial_grid import RadialGrid, radial_grid, static_inflation
 
 #: Radial grid: elements of this thickness (R_I) at most, of degree DEGREE. On the thesis's shell (one element)
@@ -106,14 +105,36 @@ class ShapeModel:
     n: int
     nu: float
     grid: RadialGrid
-    mass: np.ndarray  # (2N, 2N)
+    shell_mass: np.ndarray  # (2N, 2N)
+    liquid: float  # rho_L / rho outside (0: vacuum)
+    _norm: float  # int P_n^2 dx
     _B: np.ndarray  # (points, 5, 2N): the components of Grad du at each (radius, angle) point
     _weights: np.ndarray  # (points,): w_R R^2 w_x
     _radial_point: np.ndarray  # (points,): the radial quadrature point of each point
 
     @property
     def size(self) -> int:
-        return self.mass.shape[0]
+        return self.shell_mass.shape[0]
+
+    @property
+    def outer_node(self) -> int:
+        """The index of U at the outer face (the liquid loads its normal motion)."""
+        return self.grid.ndof - 1
+
+    def liquid_mass(self, y: float) -> float:
+        """The liquid's added mass on the outer face's normal motion at current radius y: rho_L y^3 / (n + 1) int P^2."""
+        return self.liquid * y ** 3 / (self.n + 1) * self._norm
+
+    def mass_at(self, y: float) -> np.ndarray:
+        """M with the liquid's added mass of the outer face at radius y."""
+        mass = self.shell_mass.copy()
+        mass[self.outer_node, self.outer_node] += self.liquid_mass(y)
+        return mass
+
+    @property
+    def mass(self) -> np.ndarray:
+        """M about the stress-free state."""
+        return self.mass_at(self.grid.outer_ratio)
 
     def stiffness(self, u: np.ndarray | None = None) -> np.ndarray:
         """K about the radial state of nodal displacement u (the grid's dofs; default the stress-free state)."""
@@ -162,11 +183,11 @@ def shape_model(n: int, outer_ratio: float, nu: float, liquid: float = 0.0, elem
         if f_v:
             B[:, :, c, N:] = on_v[:, None, :] * ang[f_v][None, :, None]
     weights = (grid.wq * Yq ** 2)[:, None] * ang["w"][None, :]
+    norm = float(np.sum(ang["w"] * ang["P"] ** 2))
     mass = np.zeros((2 * N, 2 * N))
-    mass[:N, :N] = grid.M * np.sum(ang["w"] * ang["P"] ** 2)
+    mass[:N, :N] = grid.M * norm
     mass[N:, N:] = grid.M * np.sum(ang["w"] * ang["Pt"] ** 2)
-    mass[N - 1, N - 1] += liquid * outer_ratio ** 3 / (n + 1) * np.sum(ang["w"] * ang["P"] ** 2)
-    return ShapeModel(n, nu, grid, mass, B.reshape(nq * nx, 5, 2 * N), weights.reshape(-1),
+    return ShapeModel(n, nu, grid, mass, liquid, norm, B.reshape(nq * nx, 5, 2 * N), weights.reshape(-1),
                       np.repeat(np.arange(nq), nx))
 
 
@@ -282,53 +303,96 @@ class FloquetResult:
         return math.log(self.growth_per_period) / self.period
 
 
-@functools.lru_cache(maxsize=64)
-def release_period(inner_pressure: float, outer_ratio: float, nu: float, elements: int, degree: int) -> float:
-    """The period of the free radial motion released at rest from the equilibrium at inner pressure p/mu (the
-    1D motion's first to third zero crossing of the inner displacement; the same for every degree, so kept)."""
-    linear_period = 2.0 * math.pi / breathing_frequency(outer_ratio, nu)
-    period = radial_collapse(inner_pressure, outer_ratio, nu, end_time=2.0 * linear_period, elements=elements,
-                             degree=degree).period
-    if not math.isfinite(period):
-        raise ValueError(f"the radial motion released from p/mu = {inner_pressure:.4g} did not complete a period in "
-                         f"{2.0 * linear_period:.4g} (two linear periods)")
-    return period
+class RadialBase:
+    """The 1D free radial motion in a liquid of density ratio ``liquid`` outside (0: vacuum), by RK4.
 
+    Per 4 pi mu R_I^3 the liquid's kinetic energy is liquid y_O^3 v_O^2 / 2 (incompressible potential flow,
+    y_O the outer radius), so Lagrange's equations are (M + liquid y_O^3 e e^T) a = -f(u) - 3/2 liquid
+    y_O^2 v_O^2 e, e the outer node: the Rayleigh-Plesset pressure liquid (y_O a_O + 3/2 v_O^2) on the outer face."""
 
-def _base_acceleration(grid: RadialGrid):
-    M_inv = np.linalg.inv(grid.M)
-    return lambda u: -M_inv @ grid.internal_force(u)
+    def __init__(self, grid: RadialGrid, liquid: float):
+        self.grid, self.liquid = grid, liquid
+        self._inverse = np.linalg.inv(grid.M)
+
+    def acceleration(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """a from Lagrange's equations; the liquid's rank-one mass by Sherman-Morrison on M^-1."""
+        force = -self.grid.internal_force(u)
+        a = self._inverse @ force
+        if not self.liquid:
+            return a
+        y = self.grid.outer_ratio + u[-1]
+        column = self._inverse[:, -1]
+        a -= 1.5 * self.liquid * y ** 2 * v[-1] ** 2 * column
+        m = self.liquid * y ** 3
+        return a - m * a[-1] / (1.0 + m * column[-1]) * column
+
+    def step(self, u: np.ndarray, v: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """One classical Runge-Kutta step of size h."""
+        k1u, k1v = v, self.acceleration(u, v)
+        k2u, k2v = v + 0.5 * h * k1v, self.acceleration(u + 0.5 * h * k1u, v + 0.5 * h * k1v)
+        k3u, k3v = v + 0.5 * h * k2v, self.acceleration(u + 0.5 * h * k2u, v + 0.5 * h * k2v)
+        k4u, k4v = v + h * k3v, self.acceleration(u + h * k3u, v + h * k3v)
+        return (u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u),
+                v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+
+    def period(self, u0: np.ndarray, h: float, estimate: float) -> float:
+        """The period of the motion released at rest from u0: its inner displacement's first to third zero crossing
+        (cubic Hermite in each step), integrated at step h for at most four times ``estimate``."""
+        t, inner, velocity = [0.0], [u0[0]], [0.0]
+        u, v = u0.copy(), np.zeros_like(u0)
+        for k in range(1, math.ceil(4.0 * estimate / h) + 1):
+            u, v = self.step(u, v, h)
+            t.append(k * h), inner.append(u[0]), velocity.append(v[0])
+            if k % 500 == 0 or k * h >= 4.0 * estimate:
+                crossings = hermite_roots(np.array(t), np.array(inner), np.array(velocity))
+                if len(crossings) >= 3:
+                    return crossings[2] - crossings[0]
+        raise ValueError(f"the radial motion did not complete a period in {4.0 * estimate:.4g} (four linear periods)")
 
 
 def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> FloquetResult:
     """The Floquet multipliers of degree n about the free radial motion released at rest from the equilibrium
-    at inner pressure p/mu (the collapse study's initial state), over one period of that motion; the Verlet step
-    is ``cfl`` times its stability limit."""
+    at inner pressure p/mu (the collapse study's initial state), over one period of that motion.
+
+    With p = M(t) q' the perturbation is Hamiltonian, p' = -K_eff(t) q, q' = M(t)^-1 p: the liquid's added mass
+    follows the outer radius y(t), whose rate is Plesset's 3 y' a' term, and K_eff adds to the shell's K(u(t)) the
+    base pressure p0 = liquid (y y'' + 3/2 y'^2) as a follower pressure on the outer face and Plesset's
+    -(n - 1) y'' a term (the liquid's pressure perturbation is rho_L (y a'' + 3 y' a' - (n - 1) y'' a)/(n + 1),
+    derived from the linearised potential flow about the moving sphere). Stormer-Verlet on (q, p) keeps the
+    multipliers of a stable degree on the unit circle; the base motion comes from RK4 at half the step, which
+    is ``cfl`` times Verlet's stability limit 2 / omega_max."""
     grid = model.grid
     u0 = static_inflation(inner_pressure, grid)
     omega_max = max(math.sqrt(max(frequencies_squared(model, w)[-1], 0.0)) for w in (u0, np.zeros_like(u0), -u0))
     omega_max = max(omega_max, *(math.sqrt(max(eigh(grid.stiffness(w), grid.M, eigvals_only=True)[-1], 0.0))
                                  for w in (u0, -u0)))
     h_max = cfl * 2.0 / omega_max
-    period = release_period(inner_pressure, grid.outer_ratio, model.nu, grid.elements, grid.degree)
+    base = RadialBase(grid, model.liquid)
+    linear = sphere_modes.spheroidal_frequencies(0, grid.outer_ratio, model.nu, liquid=model.liquid)[0]
+    period = base.period(u0, 0.5 * h_max, 2.0 * math.pi / linear)
     steps = math.ceil(period / h_max)
     h = period / steps
-    accel = _base_acceleration(grid)
-    M_inv = np.linalg.inv(model.mass)
+    outer, volume = model.outer_node, model.pressure_stiffness("outer", 1.0)  # the volume Hessian is linear in y
+
+    def effective_stiffness(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        K = model.stiffness(u)
+        if model.liquid:
+            y, rate, acceleration = grid.outer_ratio + u[-1], v[-1], base.acceleration(u, v)[-1]
+            K = K + model.liquid * (y * acceleration + 1.5 * rate ** 2) * y * volume
+            K[outer, outer] -= (model.n - 1) * model.liquid_mass(y) / y * acceleration
+        return K
+
     size = model.size
     X = np.hstack([np.eye(size), np.zeros((size, size))])  # perturbation positions of the 2 size columns
-    Y = np.hstack([np.zeros((size, size)), np.eye(size)])  # and velocities
+    P = np.hstack([np.zeros((size, size)), np.eye(size)])  # and momenta
     u, v = u0.copy(), np.zeros_like(u0)
-    a = accel(u)
-    Q = -M_inv @ model.stiffness(u) @ X
+    K = effective_stiffness(u, v)
     for _ in range(steps):
-        v = v + 0.5 * h * a
-        Y = Y + 0.5 * h * Q
-        u = u + h * v
-        X = X + h * Y
-        a = accel(u)
-        Q = -M_inv @ model.stiffness(u) @ X
-        v = v + 0.5 * h * a
-        Y = Y + 0.5 * h * Q
-    monodromy = np.vstack([X, Y])
+        P = P - 0.5 * h * K @ X
+        u, v = base.step(u, v, 0.5 * h)
+        X = X + h * np.linalg.solve(model.mass_at(grid.outer_ratio + u[-1]), P)
+        u, v = base.step(u, v, 0.5 * h)
+        K = effective_stiffness(u, v)
+        P = P - 0.5 * h * K @ X
+    monodromy = np.vstack([X, P])
     return FloquetResult(model.n, period, np.linalg.eigvals(monodromy), steps)

@@ -4,10 +4,13 @@ The shell is released at rest from its equilibrium at ``load.inner_pressure``
 (the collapse study's initial state) and moves radially (the 1D nonlinear
 motion); each degree n in ``study.degrees`` is linearised about that motion
 (workbench/reduced/shape_stability.py) and its multipliers over one period
-say how much it grows a period. No mesh: a degree costs a few seconds. Each
+say how much it grows a period. No mesh: a degree costs seconds in vacuum,
+a minute in water (whose added mass makes the period seven times longer).
+With ``[liquid]`` the outer face carries the inviscid liquid's added mass and
+Plesset's pressure about the moving shell; a viscous liquid is refused. Each
 degree's stress-free frequency is checked against the exact frequency
-equation, which tells whether the radial grid resolves it. Vacuum only: the
-liquid's loading about a moving shell is not in the model.
+equation (with the liquid's pressure), which tells whether the radial grid
+resolves it.
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ def validate(scene: Scene) -> None:
     if len(values) != 2 or any(value != int(value) for value in values) or not 2 <= values[0] <= values[1]:
         raise ValueError(f"{scene.source}: study.degrees: expected [first, last], whole numbers with 2 <= first <= last, "
                          f"got {values}")
+    if scene.liquid is not None and scene.liquid.viscosity:
+        raise ValueError(f"{scene.source}: liquid.viscosity: the shape-stability study models an inviscid liquid; "
+                         "set 0 or remove the key")
     if not scene.load.inner_pressure > 0:
         raise ValueError(f"{scene.source}: load.inner_pressure: the shape-stability study releases the shell from its "
                          "inflated state; give an inner pressure > 0 Pa")
@@ -64,19 +70,26 @@ def growth_plot(path, degrees: list[int], growth: list[float], pressure_ratio: f
     return _save(fig, path)
 
 
+def liquid_ratio(scene: Scene) -> float:
+    """rho_L / rho of the scene's liquid (0: vacuum)."""
+    return scene.liquid.density / scene.material.density if scene.liquid is not None else 0.0
+
+
 def run(scene: Scene, out: RunOutput) -> dict:
     """Multipliers of each degree; returns the summary part."""
-    ratio, nu, p_hat = scene.outer_ratio, scene.material.poisson_ratio, scene.pressure_ratio
+    ratio, nu, p_hat, liquid = scene.outer_ratio, scene.material.poisson_ratio, scene.pressure_ratio, liquid_ratio(scene)
     tau = scene.time_scale
     degrees = _degrees(scene)
+    out.log(f"degrees {degrees.start}-{degrees.stop - 1} about the radial motion released from p/mu = {p_hat:.6g}, "
+            + (f"in a liquid of rho_L/rho = {liquid:.4g}" if liquid else "in vacuum"))
     start = time.perf_counter()
     rows, results, exact, errors = [], {}, {}, {}
     period = None
     for n in degrees:
-        model = shape_stability.shape_model(n, ratio, nu)
+        model = shape_stability.shape_model(n, ratio, nu, liquid=liquid)
         values = shape_stability.frequencies_squared(model)
         omega = float(np.sqrt(values[values > 1e-8][0]))
-        exact[str(n)] = sphere_modes.spheroidal_frequencies(n, ratio, nu)[0]
+        exact[str(n)] = sphere_modes.spheroidal_frequencies(n, ratio, nu, liquid=liquid)[0]
         errors[str(n)] = relative_error(omega, exact[str(n)])
         result = shape_stability.floquet(model, p_hat)
         period = result.period
@@ -108,7 +121,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
 
 
 STUDY = Study(
-    name="shape-stability", models=("neo-hookean",), effects=(), validate=validate, run=run, plots=growth_plot,
+    name="shape-stability", models=("neo-hookean",), effects=("liquid",), validate=validate, run=run, plots=growth_plot,
     exact_reference="stress_free", meshed=False,
     fields=(
         field("study.degrees", list, "1", (2, 16), ge(1), le(64),

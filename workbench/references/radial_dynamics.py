@@ -123,7 +123,7 @@ def _hermite_cubic(tau: float, x0: float, x1: float, m0: float, m1: float) -> fl
     return (2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + tau) * m0 + (-2 * t3 + 3 * t2) * x1 + (t3 - t2) * m1
 
 
-def _hermite_roots(t: np.ndarray, x: np.ndarray, v: np.ndarray, direction: int = 0) -> list[float]:
+def hermite_roots(t: np.ndarray, x: np.ndarray, v: np.ndarray, direction: int = 0) -> list[float]:
     """Zero crossings of the piecewise cubic Hermite interpolant of (t, x, x' = v).
 
     direction -1: downward only, +1 upward only, 0 both.  Only steps whose
@@ -217,9 +217,9 @@ def radial_collapse(
     drift = float(np.max(np.abs(E - E0)) / E0) if E0 > 0 else 0.0
 
     inner, outer = U[:, 0], U[:, -1]
-    down_inner = _hermite_roots(t, inner, V[:, 0], direction=-1)
-    down_outer = _hermite_roots(t, outer, V[:, -1], direction=-1)
-    crossings = _hermite_roots(t, inner, V[:, 0], direction=0)
+    down_inner = hermite_roots(t, inner, V[:, 0], direction=-1)
+    down_outer = hermite_roots(t, outer, V[:, -1], direction=-1)
+    crossings = hermite_roots(t, inner, V[:, 0], direction=0)
     return RadialMotion(
         t=t,
         inner_displacement=inner.copy(),
