@@ -20,9 +20,11 @@ from conftest import HEADLINE, REPO, WORKBENCH, command, wait_for_checkpoint
 from workbench.core.failures import Interrupted
 
 COLLAPSE = REPO / "runs" / "collapse.toml"
-#: The coarse collapse of test_restart: 30 steps, a checkpoint every 5 (the last of step 30).
+#: The coarse collapse of test_restart: 30 steps, a checkpoint every 5 (the last of step 30), each step solved to the
+#: schema's default Newton tolerance (1e-10 |u|): a resumed run agrees with the uninterrupted one to that tolerance,
+#: which the 1e-7 bounds below are for (the headline scene sets 1e-8).
 SETS = ["geometry.mesh_size=1.5e-7", "study.load_steps=2", "study.end_periods=0.3", "output.plots=false",
-        "output.checkpoint_every=5", "output.snapshot_every=4"]
+        "output.checkpoint_every=5", "output.snapshot_every=4", "study.newton_step_tolerance=1e-10"]
 LAST = "step0000030.rank0.npz"
 
 

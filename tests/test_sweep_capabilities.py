@@ -114,9 +114,10 @@ def test_the_sweep_plot_draws_the_csv_columns_against_the_swept_key(tmp_path, mo
 
 # ---------------------------------------------------------------- SIGTERM inside a sweep
 
-#: Two coarse collapses (30 steps each, checkpoints every 5): the coarse collapse of tests/test_restart.py.
+#: Two coarse collapses (30 steps each, checkpoints every 5): the coarse collapse of tests/test_restart.py, each step
+#: solved to the schema's default Newton tolerance (1e-10 |u|), to which a resumed case repeats the uninterrupted one.
 COLLAPSE_SETS = ["output.fields=false", "output.plots=false", "geometry.mesh_size=1.5e-7", "study.load_steps=2",
-                 "study.end_periods=0.3", "output.checkpoint_every=5"]
+                 "study.end_periods=0.3", "output.checkpoint_every=5", "study.newton_step_tolerance=1e-10"]
 
 
 def _collapse_sweep(path):
