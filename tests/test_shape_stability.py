@@ -20,8 +20,6 @@ from conftest import run_in_process, summaries_serial_and_two_ranks
 from workbench.reduced import shape_stability as shapes
 from workbench.references import sphere_modes
 
-pytestmark = pytest.mark.fast
-
 THIN, THICK, NU = 1.02, 1.5, 0.48
 WATER = 1000.0 / 1100.0  # rho_L / rho of the thesis's shell
 
@@ -31,6 +29,7 @@ def positive_frequencies(model, **kwargs) -> np.ndarray:
     return np.sqrt(values[values > 1e-8])
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("ratio, nu", [(THIN, NU), (THICK, 0.3)])
 @pytest.mark.parametrize("n", [2, 3, 4, 6, 12])
 def test_stress_free_frequencies_are_the_exact_ones(ratio, nu, n):
@@ -42,6 +41,7 @@ def test_stress_free_frequencies_are_the_exact_ones(ratio, nu, n):
     assert positive_frequencies(model)[:2] == pytest.approx(exact, rel=1e-6)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("n", [2, 3, 4, 6])
 def test_liquid_added_mass_gives_the_exact_liquid_loaded_frequencies(n):
     """Water outside the thesis's shell: the added mass rho_L R_O/(n + 1) on the outer face's normal motion gives
@@ -52,6 +52,7 @@ def test_liquid_added_mass_gives_the_exact_liquid_loaded_frequencies(n):
     assert positive_frequencies(model)[:2] == pytest.approx(exact, rel=1e-6)
 
 
+@pytest.mark.fast
 def test_volume_hessian_is_that_of_a_sphere_under_its_own_normal_motion():
     """The pressure stiffness's volume Hessian: for n = 1 a normal displacement a P_1 with the tangential b dP_1/dTheta
     = -a (b = a) is a rigid translation, which encloses the same volume, so the Hessian annihilates (1, 1); and a
@@ -64,6 +65,7 @@ def test_volume_hessian_is_that_of_a_sphere_under_its_own_normal_motion():
         assert shapes._volume_hessian(n, 1.3)[0, 0] == pytest.approx(2 * 1.3 * np.sum(w * P ** 2), rel=1e-9)
 
 
+@pytest.mark.fast
 def test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy():
     """Held static at the radial equilibrium under outer follower pressure, the lowest degree to lose stability is
     n = 12 at 1.027 times Zoelly's thin-shell p_cr = 2E(H/R)^2/sqrt(3(1 - nu^2)) (thin-shell theory neglects
@@ -76,6 +78,7 @@ def test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy():
     assert pressure == pytest.approx(finer, rel=1e-6)
 
 
+@pytest.mark.fast
 def test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies():
     """Released from a vanishing load the shell does not move: every multiplier lies on the unit circle (measured
     ||mu| - 1| up to 9e-13) and the lowest three degree-2 frequencies reappear as exp(+-i omega T): phase errors of
@@ -126,6 +129,7 @@ def test_floquet_growth_of_the_headline_release_is_degree_fourteen():
 SCENE = Path(__file__).resolve().parents[1] / "runs" / "shape_stability.toml"
 
 
+@pytest.mark.fast
 def test_the_study_reports_each_degree_and_checks_its_grid(tmp_path):
     """runs/shape_stability.toml over degrees 13-14: each degree's growth and rate in the summary and floquet.csv
     agree with the model called directly, the period is the 1D motion's, and the stress-free frequency of every
@@ -146,6 +150,7 @@ def test_the_study_reports_each_degree_and_checks_its_grid(tmp_path):
     assert float(rows[1]["growth_per_period"]) == pytest.approx(direct.growth_per_period, rel=1e-11)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("sets, field", [
     (["study.degrees=[1, 4]"], "study.degrees"),
     (["study.degrees=[6, 4]"], "study.degrees"),
@@ -163,6 +168,7 @@ def test_bad_input_is_refused_before_any_work(tmp_path, sets, field):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.fast
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_multipliers(tmp_path):
     """mpirun -n 2 gives the serial answer: every rank computes the same 1D model and rank 0 writes. LAPACK's results

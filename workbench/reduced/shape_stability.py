@@ -60,8 +60,7 @@ from workbench.references.radial_dynamics import hermite_roots
 from workbench.references.radial_grid import RadialGrid, radial_grid, static_inflation
 
 #: Radial grid: elements of this thickness (R_I) at most, of degree DEGREE. On the thesis's shell (one element)
-#: the n = 2, 6, 14 frequencies come to 4e-9 of the exact ones and the degree-14 Floquet growth to 1e-4 of a grid
-#: of twice the degree; on R_O/R_I = 1.5 (five elements) n = 2-12 to 2e-7.
+#: the n = 2-14 frequencies come to 4e-9 of the exact ones; on R_O/R_I = 1.5 (five elements) n = 2-12 to 2e-7.
 ELEMENT_THICKNESS, DEGREE = 0.1, 4
 #: Verlet step as a fraction of its stability limit 2 / omega_max.
 CFL = 0.5
