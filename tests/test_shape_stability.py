@@ -172,11 +172,12 @@ def test_bad_input_is_refused_before_any_work(tmp_path, sets, field):
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_multipliers(tmp_path):
     """mpirun -n 2 gives the serial answer: every rank computes the same 1D model and rank 0 writes. LAPACK's results
-    differ at round-off between the two launches (its threads): the growth agrees to 1e-12 (asserted), the
-    stress-free frequency, an eigenvalue of the thin shell's ill-conditioned pencil, to 2.3e-10 (measured; asserted
-    1e-9, far below its 4e-9 error against the exact equation), the verdicts exactly."""
+    differ at round-off between the two launches (its threads), and reach the base period through the eigenvalue
+    that sets its step: the growth agrees to 1.6e-12 (measured; asserted 1e-10, as the other two-rank tests), the
+    stress-free frequency, an eigenvalue of the thin shell's ill-conditioned pencil, to 2.3e-10 (asserted 1e-9, far
+    below its 4e-9 error against the exact equation), the verdicts exactly."""
     summaries = summaries_serial_and_two_ranks(tmp_path, SCENE, ["study.degrees=[6, 6]"])
     serial, parallel = summaries[1]["results"], summaries[2]["results"]
-    for key, rel in (("growth_per_period", 1e-12), ("growth_rate", 1e-12), ("stress_free_omega", 1e-9)):
+    for key, rel in (("growth_per_period", 1e-10), ("growth_rate", 1e-10), ("stress_free_omega", 1e-9)):
         assert parallel["degrees"]["6"][key] == pytest.approx(serial["degrees"]["6"][key], rel=rel), key
     assert parallel["unstable_degrees"] == serial["unstable_degrees"] == [6]

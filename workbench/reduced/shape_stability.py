@@ -48,6 +48,7 @@ period.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -349,6 +350,20 @@ class RadialBase:
         raise ValueError(f"the radial motion did not complete a period in {4.0 * estimate:.4g} (four linear periods)")
 
 
+@functools.lru_cache(maxsize=64)
+def release_period(inner_pressure: float, outer_ratio: float, nu: float, elements: int, degree: int,
+                   liquid: float) -> float:
+    """The period of the radial motion released at rest from the equilibrium at inner pressure p/mu, on the grid
+    (elements, degree), in a liquid of density ratio ``liquid``: the same for every degree, so computed once. RK4
+    at a quarter of the grid's own Verlet limit 2 / omega_max (of the inflated and compressed states)."""
+    grid = radial_grid(outer_ratio, nu, elements, degree)
+    u0 = static_inflation(inner_pressure, grid)
+    omega_max = max(math.sqrt(max(eigh(grid.stiffness(w), grid.M, eigvals_only=True)[-1], 0.0))
+                    for w in (u0, np.zeros_like(u0), -u0))
+    linear = sphere_modes.spheroidal_frequencies(0, outer_ratio, nu, liquid=liquid)[0]
+    return RadialBase(grid, liquid).period(u0, 0.25 * 2.0 / omega_max, 2.0 * math.pi / linear)
+
+
 def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> FloquetResult:
     """The Floquet multipliers of degree n about the free radial motion released at rest from the equilibrium
     at inner pressure p/mu (the collapse study's initial state), over one period of that motion.
@@ -367,8 +382,7 @@ def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> Floqu
                                  for w in (u0, -u0)))
     h_max = cfl * 2.0 / omega_max
     base = RadialBase(grid, model.liquid)
-    linear = sphere_modes.spheroidal_frequencies(0, grid.outer_ratio, model.nu, liquid=model.liquid)[0]
-    period = base.period(u0, 0.5 * h_max, 2.0 * math.pi / linear)
+    period = release_period(inner_pressure, grid.outer_ratio, model.nu, grid.elements, grid.degree, model.liquid)
     steps = math.ceil(period / h_max)
     h = period / steps
     outer, volume = model.outer_node, model.pressure_stiffness("outer", 1.0)  # the volume Hessian is linear in y
