@@ -8,8 +8,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
         python3-slepc4py-real python3-mpi4py python3-h5py python3-matplotlib \
-        python3-scipy python3-pytest python3-hypothesis python3-tomli-w python3-venv python3-pip \
+        python3-scipy python3-pytest python3-hypothesis python3-tomli-w python3-jsonschema python3-venv python3-pip \
         libopenblas0-pthread openmpi-bin
+VIZ_DEBS := paraview xvfb xauth
 SCENE ?= runs/collapse.toml
 PYTEST_ARGS ?=
 
@@ -17,20 +18,30 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs clean
+.PHONY: setup setup-viz debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs clean
 
 setup: debs $(VENV)/.installed
 
-debs:
-	@missing=$$(for p in $(DEBS); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
+# Install the Debian packages in $(1) that are missing, with apt-get options $(2) (as root; otherwise print the
+# apt-get line and fail).
+define install_debs
+	@missing=$$(for p in $(1); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing Debian packages:" $$missing; \
-	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(2) $$missing; \
 	  else \
 	    echo "missing Debian packages; run: sudo apt-get install -y $$missing"; exit 1; \
 	  fi; \
 	fi
+endef
+
+debs:
+	$(call install_debs,$(DEBS))
+
+# Optional: ParaView's pvbatch (renders of the shell, the ParaView tests) and Xvfb for its offscreen window.
+setup-viz: setup
+	$(call install_debs,$(VIZ_DEBS),--no-install-recommends)
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
@@ -70,9 +81,11 @@ bench-baseline: setup
 accuracy-docs: setup
 	$(VENV)/bin/workbench study accuracy runs/inflation.toml runs/collapse.toml runs/modes.toml --readme docs/accuracy/README.md
 
-# Regenerate the Scene reference, docs/scene_reference.md, from the schema.
+# Regenerate the Scene reference, docs/scene_reference.md, and the scene files' JSON Schema,
+# docs/scene.schema.json, from the schema (after make accuracy-docs: the presets are in the schema).
 docs: setup
 	$(PY) -c "import pathlib, workbench.core.scene_docs as s; pathlib.Path('docs/scene_reference.md').write_text(s.reference_markdown())"
+	$(PY) -c "import workbench.core.scene_json_schema as j; j.write_scene_json_schema('docs/scene.schema.json')"
 
 clean:
 	rm -rf $(VENV) results *.egg-info
