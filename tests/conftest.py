@@ -190,3 +190,39 @@ def assert_png(path: Path) -> None:
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     height, width, _ = matplotlib.image.imread(path).shape
     assert height > 200 and width > 300
+
+
+#: The entries the ``verified`` fixture recorded this session (only while WORKBENCH_VERIFICATION_OUT is set).
+_VERIFIED: list[dict] = []
+
+
+@pytest.fixture
+def verified(request):
+    """Hold a computed value to its independent reference, and record it for the verification report.
+
+    ``verified(study, case, quantity, computed, reference, reference_text, tolerance, relative=True)`` asserts
+    the error (|c - r| / |r|, or |c - r| with relative=False) is at most ``tolerance`` and returns it; when
+    WORKBENCH_VERIFICATION_OUT names a file, the entry and the test's node id are written there at the end of
+    the session (``workbench.core.verification_report``, which renders docs/verification.md from them)."""
+    from workbench.core.verification_report import OUT_VARIABLE, verification_entry
+
+    def check(study: str, case: str, quantity: str, computed: float, reference: float, reference_text: str,
+              tolerance: float, relative: bool = True) -> float:
+        entry = verification_entry(study, case, quantity, computed, reference, reference_text, tolerance, relative)
+        assert entry["error"] <= tolerance, (f"{case}: {quantity} {computed!r} against {reference!r} "
+                                             f"({reference_text}): {entry['error_kind']} error {entry['error']:.3e} "
+                                             f"above {tolerance:.1e}")
+        if os.environ.get(OUT_VARIABLE):
+            _VERIFIED.append({**entry, "test": request.node.nodeid})
+        return entry["error"]
+
+    return check
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Write the ``verified`` entries to the file WORKBENCH_VERIFICATION_OUT names (atomically); there are entries
+    only while it is set, and no file when no test recorded."""
+    if _VERIFIED:
+        from workbench.core.verification_report import OUT_VARIABLE, write_entries
+
+        write_entries(Path(os.environ[OUT_VARIABLE]), _VERIFIED)
