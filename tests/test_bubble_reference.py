@@ -26,15 +26,17 @@ IN_WATER = BubbleShell(1e-6, 1.02e-6, 20e6, 0.48, 1100.0, gas_index=1.095, ambie
                        liquid_density=1000.0)
 
 
-def test_vacuum_limit_is_the_free_shell():
+def test_vacuum_limit_is_the_free_shell(verified):
     """Without gas, liquid or tension the root is the exact free-shell breathing frequency (2.154)."""
     vacuum = BubbleShell(1e-6, 1.02e-6, 20e6, 0.48, 1100.0)
     time_scale = math.sqrt(1100.0 * 1e-12 / 20e6)
     expected = breathing.breathing_frequency(1.02, 0.48) / time_scale
     assert breathing_frequency(vacuum).real == pytest.approx(expected, rel=1e-10)
+    verified("references", "bubble model without gas, liquid or tension", "breathing frequency (rad/s)",
+             breathing_frequency(vacuum).real, expected, "free-shell root of det M (2.154)", 1e-10)
 
 
-def test_vanishing_shell_is_minnaert_with_surface_tension():
+def test_vanishing_shell_is_minnaert_with_surface_tension(verified):
     """A shell of zero thickness leaves a gas bubble: w^2 = (3 kappa P_g0 - 2 gamma/R)/(rho_L R^2)."""
     a, gamma = 1e-6, 0.072
     bubble = BubbleShell(a, a * (1 + 1e-6), 1e5, 0.3, 1000.0, gas_index=1.4, ambient_pressure=101325.0,
@@ -43,6 +45,8 @@ def test_vanishing_shell_is_minnaert_with_surface_tension():
     minnaert = math.sqrt((3 * 1.4 * gas_pressure - 2 * gamma / a) / (1000.0 * a**2))
     assert bubble.gas_pressure == pytest.approx(gas_pressure, rel=1e-5)
     assert breathing_frequency(bubble).real == pytest.approx(minnaert, rel=2e-5)
+    verified("references", "bubble model, shell of zero thickness", "breathing frequency (rad/s)",
+             breathing_frequency(bubble).real, minnaert, "Minnaert's with surface tension", 2e-5)
 
 
 @pytest.mark.parametrize("thickness", [0.02, 0.005, 0.001])

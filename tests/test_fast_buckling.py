@@ -10,7 +10,7 @@ BUCKLING = REPO / "runs" / "buckling.toml"
 
 
 @pytest.mark.fast
-def test_coarse_buckling_pressure_is_above_zoelly(tmp_path):
+def test_coarse_buckling_pressure_is_above_zoelly(tmp_path, verified):
     """runs/buckling.toml at h = 0.1 R_I in five load steps to 1.31 p_Zoelly.
 
     Zoelly's p_cr = 2E(H/R)^2/sqrt(3(1-nu^2)) is a thin-shell value: the converged 3D shell buckles
@@ -25,4 +25,7 @@ def test_coarse_buckling_pressure_is_above_zoelly(tmp_path):
     results = summary["results"]
     ratio = results["buckling_pressure_ratio"] / summary["reference"]["zoelly"]["buckling_pressure_ratio"]
     assert 1.0 < ratio < 1.3
+    verified("buckling", "thesis shell, h = 0.1 R_I, five load steps", "buckling pressure p_cr/mu",
+             results["buckling_pressure_ratio"], summary["reference"]["zoelly"]["buckling_pressure_ratio"],
+             "Zoelly's thin-shell p_cr (asserted above it, thin-shell theory's O(H/R))", 0.3)
     assert 9 <= results["buckling_mode_degree"] <= 15

@@ -16,7 +16,7 @@ COLLAPSE = REPO / "runs" / "collapse.toml"
 
 
 @pytest.mark.fast
-def test_coarse_collapse_time_matches_nonlinear_1d(tmp_path):
+def test_coarse_collapse_time_matches_nonlinear_1d(tmp_path, verified):
     """runs/collapse.toml at h = 0.15 R_I for 0.3 breathing periods (30 steps, past the first return).
 
     The collapse time against the 1D nonlinear dynamics (Verlet on 1D elements, same energy): measured
@@ -31,14 +31,20 @@ def test_coarse_collapse_time_matches_nonlinear_1d(tmp_path):
     assert error["radial_1d"]["collapse_time"] < 5e-3
     assert error["radial_1d"]["outer_collapse_time"] < 5e-3
     reference = summary["reference"]
+    verified("collapse", "release from p/mu = 0.01, h = 0.15 R_I", "collapse time t*/gamma",
+             summary["results"]["collapse_time"], reference["radial_1d"]["collapse_time"],
+             "1D nonlinear radial dynamics (Verlet)", 5e-3)
     nonlinear_excess = reference["radial_1d"]["collapse_time"] / reference["linear"]["collapse_time"] - 1
     assert nonlinear_excess > 0.04  # the load is not small
     assert error["linear"]["collapse_time"] == pytest.approx(nonlinear_excess, abs=1.5e-3)
+    verified("collapse", "release from p/mu = 0.01, h = 0.15 R_I", "collapse time's excess over pi/(2 omega_1)",
+             error["linear"]["collapse_time"], nonlinear_excess, "the 1D dynamics' excess over pi/(2 omega_1)", 1.5e-3,
+             relative=False)
     assert summary["results"]["steps"] == 30
 
 
 @pytest.mark.fast
-def test_a_small_collapse_has_generalised_alphas_own_frequency_and_decay(tmp_path):
+def test_a_small_collapse_has_generalised_alphas_own_frequency_and_decay(tmp_path, verified):
     """The time integrator itself: a linear-amplitude release (p/mu = 1e-4) at rho_inf = 0.6 and 12 steps a
     period (omega h = 0.52), where generalised-alpha's numerical dispersion and damping are large, must follow
     the scheme's exact amplification matrix for the breathing mode (references/generalised_alpha.py, numpy,
@@ -57,3 +63,7 @@ def test_a_small_collapse_has_generalised_alphas_own_frequency_and_decay(tmp_pat
     fit = damped_oscillation_fit(t[late], x[late])
     assert fit["angular_frequency"] == pytest.approx(frequency, rel=5e-4)
     assert fit["decay_rate"] == pytest.approx(decay, rel=3e-2)
+    case = "p/mu = 1e-4, rho_inf = 0.6, 12 steps a period"
+    scheme = "generalised-alpha's exact amplification matrix"
+    verified("collapse", case, "discrete breathing frequency", fit["angular_frequency"], frequency, scheme, 5e-4)
+    verified("collapse", case, "numerical decay rate", fit["decay_rate"], decay, scheme, 3e-2)

@@ -11,7 +11,7 @@ MODES = REPO / "runs" / "modes.toml"
 
 
 @pytest.mark.fast
-def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
+def test_coarse_breathing_frequency_is_the_exact_root(tmp_path, verified):
     """runs/modes.toml at h = 0.15 R_I, six eigenpairs around the breathing estimate.
 
     The breathing mode, found by its shape (n = 0, radial participation ~1) among bending modes, is
@@ -23,6 +23,9 @@ def test_coarse_breathing_frequency_is_the_exact_root(tmp_path):
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.modes=6"], MODES)
     results = summary["results"]
     assert summary["error"]["linear"]["breathing_frequency"] < 4e-4
+    verified("modes", "stress-free thesis shell, h = 0.15 R_I", "breathing frequency omega gamma",
+             results["breathing_frequency"], summary["reference"]["linear"]["breathing_frequency"],
+             "exact root of det M (2.154)", 4e-4)
     breathing = results["modes"][results["breathing_mode_index"]]
     assert breathing["kind"] == "spheroidal" and breathing["degree"] == 0
     assert breathing["radial_participation"] > 0.99

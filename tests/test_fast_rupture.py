@@ -12,7 +12,7 @@ RUPTURE = REPO / "runs" / "rupture.toml"
 
 
 @pytest.mark.fast
-def test_coarse_rupture_conserves_the_released_energy(tmp_path):
+def test_coarse_rupture_conserves_the_released_energy(tmp_path, verified):
     """runs/rupture.toml at h = 0.15 R_I, four load steps, one breathing period (20 steps), rho_inf = 1.
 
     With no load left after the release, K + W stays at the released strain energy: measured drift
@@ -24,6 +24,9 @@ def test_coarse_rupture_conserves_the_released_energy(tmp_path):
     assert summary["converged"] is True
     results = summary["results"]
     assert results["energy_drift"] < 1e-4
+    verified("rupture", "release of the opened shell, h = 0.15 R_I, one breathing period",
+             "drift of K + W relative to the released strain energy", results["energy_drift"], 0.0,
+             "energy conservation (no load after the release)", 1e-4, relative=False)
     assert results["initial_strain_energy"] > 0
     assert results["initial_rim_polar_angle"] > 2 * math.pi / 3 + 0.03
     assert results["final_rim_polar_angle"] < results["initial_rim_polar_angle"]

@@ -116,7 +116,7 @@ def test_weak_forcing_follows_the_closed_form_linear_response():
 
 
 @pytest.mark.fast
-def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
+def test_fig42_study_free_decay_matches_linear_theory(tmp_path, verified):
     """Acceptance: for the Fig 4.2 set the reported f_0 and t_relax are the closed forms, and the nonlinear
     free decay from 1e-3 gives the frequency within 0.5 % of f_0 (measured 0.24 %: the damping's own shift) and
     0.05 % of the damped linear frequency (measured 4.9e-5), and the decay rate within 1e-3 of gamma_d (measured
@@ -130,6 +130,11 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     stiffness, damping = linearised(p)
     assert r["natural_frequency_hz"] == pytest.approx(math.sqrt(stiffness) / (2 * math.pi), rel=1e-8)
     assert r["relaxation_time_s"] == pytest.approx(2 / damping, rel=1e-8)
+    linearisation = "central-difference linearisation of the ODE"
+    verified("lc-shell", "Fig 4.2 parameters", "f_0 (Hz), closed form (4.51)-(4.55)", r["natural_frequency_hz"],
+             math.sqrt(stiffness) / (2 * math.pi), linearisation, 1e-8)
+    verified("lc-shell", "Fig 4.2 parameters", "t_relax (s), closed form", r["relaxation_time_s"], 2 / damping,
+             linearisation, 1e-8)
     assert r["natural_frequency_hz"] == pytest.approx(lc_shell.natural_frequency(p), rel=1e-12)
     # Regression values, measured on runs/lc_shell.toml (the thesis quotes 5.03 MHz); the independent check is the
     # linearisation above.
@@ -139,6 +144,8 @@ def test_fig42_study_free_decay_matches_linear_theory(tmp_path):
     assert abs(r["nonlinear_small_amplitude_frequency_hz"] / r["natural_frequency_hz"] - 1) < 0.005
     assert err["linear"]["frequency_vs_damped"] < 5e-4, err
     assert abs(r["free_decay_rate"] / r["damping_coefficient"] - 1) < 1e-3, err
+    verified("lc-shell", "Fig 4.2 parameters, nonlinear free decay from 1e-3", "fitted decay rate (1/s)",
+             r["free_decay_rate"], r["damping_coefficient"], "closed-form gamma_d", 1e-3)
     assert ref["linear"]["decay_rate"] == r["damping_coefficient"]
     assert 1.5e-6 < r["max_radius"] < 1.7e-6 and 0.4e-6 < r["min_radius"] < 0.6e-6  # Fig 4.2: large, nonlinear swings
     out = tmp_path / "out"

@@ -16,27 +16,35 @@ WATER = ["liquid.density=1000", "output.fields=false", "output.plots=false"]
 RATIO, NU, LIQUID = 1.02, 0.48, 1000.0 / 1100.0
 
 
+def _lowest_spheroidal(summary: dict) -> dict[int, tuple[float, float]]:
+    """(omega, liquid-loaded exact root) of the lowest spheroidal group of each degree."""
+    found = {}
+    for group in summary["results"]["mode_groups"]:
+        if group["kind"] == "spheroidal" and group["degree"] not in found:
+            found[group["degree"]] = group["omega"], sphere_modes.spheroidal_frequencies(group["degree"], RATIO, NU,
+                                                                                           liquid=LIQUID)[0]
+    return found
+
+
 def _spheroidal_errors(summary: dict) -> dict[int, float]:
     """Relative error of the lowest spheroidal group of each degree against the liquid-loaded exact root."""
-    errors = {}
-    for group in summary["results"]["mode_groups"]:
-        if group["kind"] == "spheroidal" and group["degree"] not in errors:
-            exact = sphere_modes.spheroidal_frequencies(group["degree"], RATIO, NU, liquid=LIQUID)[0]
-            errors[group["degree"]] = abs(group["omega"] / exact - 1.0)
-    return errors
+    return {degree: abs(omega / exact - 1.0) for degree, (omega, exact) in _lowest_spheroidal(summary).items()}
 
 
 @pytest.mark.fast
-def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path):
+def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path, verified):
     """The octant holds the even degrees: n = 0, 2, 4, 6 in water within the acceptance's 0.2 % of the exact
     liquid-loaded roots at h = 0.06 R_I (measured 8.0e-7, 3.4e-6, 7.7e-5 and 5.8e-4; each asserted at about ten
     times, n = 6 at the 0.2 %). The liquid lowers them 2.6-6.8 times, so a missing or misweighted added mass
     (a wrong 1/(n + 1), the octant's copies) is far outside these bounds. The degree the mesh resolves (16) is
     stated, and the inertia count below the breathing mode includes the added mass: the two n = 2 modes."""
     summary = run_in_process(tmp_path, [*WATER, "geometry.mesh_size=6e-8", "study.modes=20"], MODES)
-    errors = _spheroidal_errors(summary)
+    errors, lowest = _spheroidal_errors(summary), _lowest_spheroidal(summary)
     for degree, bound in ((0, 1e-5), (2, 4e-5), (4, 8e-4), (6, 2e-3)):
         assert errors[degree] < bound, (degree, errors)
+        omega, exact = lowest[degree]
+        verified("liquid-modes", "thesis shell in water (octant), h = 0.06 R_I", f"lowest n = {degree} omega gamma",
+                 omega, exact, "exact liquid-loaded frequency equation", bound)
     results = summary["results"]
     assert results["liquid_max_degree"] == liquid_shapes.automatic_max_degree(RATIO, 0.06)
     assert results["modes_below_breathing"] == 2

@@ -18,7 +18,7 @@ WATER = 1000.0 / 1100.0
 
 @pytest.mark.parametrize("outer_ratio, nu, liquid", [(1.02, 0.48, WATER), (1.1, 0.3, 0.5), (1.5, 0.45, 3.0),
                                                      (1.002, 0.48, WATER)])
-def test_breathing_in_a_liquid_is_the_radial_bubble_models_root(outer_ratio, nu, liquid):
+def test_breathing_in_a_liquid_is_the_radial_bubble_models_root(outer_ratio, nu, liquid, verified):
     """n = 0: the propagator's root equals bubble.py's, which builds its own 2x2 determinant from j_1, y_1 with the
     Rayleigh-Plesset wall pressure rho_L b w^2 u, in SI units (measured 4e-16 to 1.2e-13; asserted 1e-10), and the
     liquid lowers it by about the thin shell's added-mass factor sqrt(1 + rho_L R_O/(rho_s H)) (measured within
@@ -29,6 +29,9 @@ def test_breathing_in_a_liquid_is_the_radial_bubble_models_root(outer_ratio, nu,
     gamma = math.sqrt(rho_s * inner**2 / mu)
     exact = sphere_modes.spheroidal_frequencies(0, outer_ratio, nu, liquid=liquid)[0]
     assert exact == pytest.approx(bubble.breathing_frequency(shell).real * gamma, rel=1e-10)
+    verified("liquid-modes", f"R_O/R_I = {outer_ratio}, nu = {nu}, rho_L/rho_s = {liquid:.4g}",
+             "liquid-loaded breathing root omega gamma", exact, bubble.breathing_frequency(shell).real * gamma,
+             "radial bubble model's own determinant (bubble.py, SI)", 1e-10)
     vacuum = sphere_modes.spheroidal_frequencies(0, outer_ratio, nu)[0]
     added_mass = math.sqrt(1.0 + liquid * outer_ratio / (outer_ratio - 1.0))
     assert vacuum / exact == pytest.approx(added_mass, rel=0.5 * (outer_ratio - 1.0) + 0.02)

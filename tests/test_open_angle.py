@@ -35,7 +35,7 @@ def test_rim_traction_without_support_is_refused(tmp_path):
 
 
 @pytest.mark.fast
-def test_closed_form_resultant_of_the_rim_tension():
+def test_closed_form_resultant_of_the_rim_tension(verified):
     """F_z = -pi t (Y_O^2 - 1) sin^2 Theta_op for the rim tension; the self-equilibrated rim balances the pressure.
 
     The self-equilibrated value comes from integrating the 1D nominal hoop
@@ -45,6 +45,9 @@ def test_closed_form_resultant_of_the_rim_tension():
     scene = load_scene(TRACTION)
     resultant = checks.axial_resultant(scene)
     assert resultant["rim"] == pytest.approx(-math.pi * 0.01 * (1.02 ** 2 - 1) * 0.75, rel=1e-12)
+    verified("open-angle", "rim tension 0.01 mu at Theta_op = 2 pi/3", "axial resultant F_z of the rim tension",
+             resultant["rim"], -math.pi * 0.01 * (1.02 ** 2 - 1) * 0.75, "closed form -pi t (Y_O^2 - 1) sin^2 Theta_op",
+             1e-12)
     assert checks.needs_support(resultant)
     equilibrated = checks.axial_resultant(load_scene(EQUILIBRATED))
     assert abs(equilibrated["total"]) < 1e-6 * equilibrated["inner_pressure"]
@@ -52,7 +55,7 @@ def test_closed_form_resultant_of_the_rim_tension():
 
 
 @pytest.mark.parametrize("rim_angle", [pytest.param(2 * math.pi / 3, marks=pytest.mark.fast), math.pi / 3])
-def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_angle):
+def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_angle, verified):
     """Acceptance: the open shell with the removed cap's traction reproduces the full-shell inflation (< 0.5 %).
 
     The reference is the nonlinear spherically symmetric full-shell solution
@@ -73,6 +76,9 @@ def test_self_equilibrated_open_shell_is_the_inflated_full_shell(tmp_path, rim_a
     assert abs(results["rim_angle_change"]) < 1e-4
     full_shell = summary["reference"]["full_shell"]
     assert results["inner_radial_displacement"] == pytest.approx(full_shell["inner_radial_displacement"], rel=1e-3)
+    verified("open-angle", f"self-equilibrated rim at Theta_op = {rim_angle:.4f}, p/mu = 0.01, h = 0.1 R_I",
+             "inner radial displacement", results["inner_radial_displacement"], full_shell["inner_radial_displacement"],
+             "the full shell's 1D nonlinear inflation (2.98)-(2.100)", 1e-3)
 
 
 def test_meridian_in_thesis_variables(tmp_path):

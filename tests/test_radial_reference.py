@@ -48,7 +48,7 @@ def _lame_sphere(p: float, outer_ratio: float, nu: float, r: np.ndarray):
 
 
 @pytest.mark.parametrize("outer_ratio, nu", [(1.02, 0.48), (1.1, 0.3)])
-def test_bvp_and_shooting_agree(outer_ratio: float, nu: float) -> None:
+def test_bvp_and_shooting_agree(outer_ratio: float, nu: float, verified) -> None:
     """The (y, P_r) solve_bvp route and the shooting on the thesis's ODE (2.98) agree.
 
     They share nothing but the constitutive law, so agreement to 1e-8 checks
@@ -62,6 +62,8 @@ def test_bvp_and_shooting_agree(outer_ratio: float, nu: float) -> None:
     print(f"Y_O={outer_ratio} nu={nu}: inner {a.inner_displacement:.12g} vs {b.inner_displacement:.12g} "
           f"(rel {d_in:.2e}), outer {a.outer_displacement:.12g} vs {b.outer_displacement:.12g} (rel {d_out:.2e})")
     assert d_in < 1e-8
+    verified("references", f"p/mu = 0.01, R_O/R_I = {outer_ratio}, nu = {nu}", "1D inner displacement (solve_bvp)",
+             a.inner_displacement, b.inner_displacement, "shooting on the thesis's (2.98)", 1e-8)
     assert d_out < 1e-8
     np.testing.assert_allclose(a.y, b.y, rtol=1e-10, atol=0)
 

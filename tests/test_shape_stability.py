@@ -32,13 +32,16 @@ def positive_frequencies(model, **kwargs) -> np.ndarray:
 @pytest.mark.fast
 @pytest.mark.parametrize("ratio, nu", [(THIN, NU), (THICK, 0.3)])
 @pytest.mark.parametrize("n", [2, 3, 4, 6, 12])
-def test_stress_free_frequencies_are_the_exact_ones(ratio, nu, n):
+def test_stress_free_frequencies_are_the_exact_ones(ratio, nu, n, verified):
     """About the stress-free state the two lowest spheroidal frequencies of each degree are the roots of the exact
     frequency equation. Measured: up to 1.5e-9 relative on the thin shell (one element), 1.6e-7 on the thick one (five
     elements; n = 12 the largest); asserted 1e-6, far inside the 0.1 % a Floquet result needs."""
     model = shapes.shape_model(n, ratio, nu)
     exact = sphere_modes.spheroidal_frequencies(n, ratio, nu, count=2)
     assert positive_frequencies(model)[:2] == pytest.approx(exact, rel=1e-6)
+    for branch, computed, root in zip(("lower", "upper"), positive_frequencies(model)[:2], exact):
+        verified("shape-stability", f"stress-free, R_O/R_I = {ratio}, nu = {nu}", f"n = {n} {branch} omega gamma",
+                 computed, root, "exact frequency equation (sphere_modes.py)", 1e-6)
 
 
 @pytest.mark.fast
@@ -66,7 +69,7 @@ def test_volume_hessian_is_that_of_a_sphere_under_its_own_normal_motion():
 
 
 @pytest.mark.fast
-def test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy():
+def test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy(verified):
     """Held static at the radial equilibrium under outer follower pressure, the lowest degree to lose stability is
     n = 12 at 1.027 times Zoelly's thin-shell p_cr = 2E(H/R)^2/sqrt(3(1 - nu^2)) (thin-shell theory neglects
     O(H/R) terms; thin-shell theory's degree is 12.4). A grid of twice the degree gives the same load to 1e-6."""
@@ -74,12 +77,14 @@ def test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy():
     pressure, degree = shapes.buckling_pressure(THIN, NU, range(2, 20), 1.5 * zoelly)
     assert degree == 12
     assert 1.0 < pressure / zoelly < 1.05
+    verified("shape-stability", "held static under outer follower pressure", "buckling pressure p_cr/mu (n = 12)",
+             pressure, zoelly, "Zoelly's thin-shell p_cr (asserted above it, thin-shell theory's O(H/R))", 0.05)
     finer, _ = shapes.buckling_pressure(THIN, NU, range(12, 13), 1.5 * zoelly, elements=2, degree=4)
     assert pressure == pytest.approx(finer, rel=1e-6)
 
 
 @pytest.mark.fast
-def test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies():
+def test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies(verified):
     """Released from a vanishing load the shell does not move: every multiplier lies on the unit circle (measured
     ||mu| - 1| up to 9e-13) and the lowest three degree-2 frequencies reappear as exp(+-i omega T): phase errors of
     2.7e-9 and 5e-8 of omega T for the two shape modes, 3.2e-4 for the thickness mode at omega = 157 (velocity
@@ -91,6 +96,10 @@ def test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies(
     for omega in sphere_modes.spheroidal_frequencies(2, THIN, NU, count=3):
         wrapped = math.remainder(omega * result.period, 2 * math.pi)
         assert np.min(np.abs(angles - abs(wrapped))) < 1e-3 * omega * result.period
+        nearest = angles[np.argmin(np.abs(angles - abs(wrapped)))]
+        verified("shape-stability", "Floquet, released from a vanishing load", f"multiplier phase of n = 2 at "
+                 f"omega = {omega:.4g} (rad)", nearest, abs(wrapped), "omega T of the exact frequency equation (bound 1e-3 omega T)",
+                 1e-3 * omega * result.period, relative=False)
 
 
 @pytest.mark.slow

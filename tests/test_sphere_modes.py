@@ -233,7 +233,7 @@ def test_zoelly_is_the_minimum_over_wavelength() -> None:
         assert abs(zoelly_buckling_pressure(outer_ratio, nu) / res.fun - 1.0) < 1e-9
 
 
-def test_thesis_shell_values() -> None:
+def test_thesis_shell_values(verified) -> None:
     """Print the thesis shell's (nu = 0.48, Y_O = 1.02) lowest modes; check the breathing 3.34105 and n = 2 branches.
 
     These are the numbers a 3-D FE eigen-solve of the thesis shell must
@@ -247,6 +247,8 @@ def test_thesis_shell_values() -> None:
     for n in range(1, 7):
         print(f"n={n}: spheroidal {spheroidal_frequencies(n, **THESIS, count=2)}, torsional {torsional_frequencies(n, **THESIS)}")
     assert breathing == pytest.approx(radial_root(3.0, 3.7, **THESIS), rel=1e-10)  # the textbook equation, by scipy
+    verified("references", "thesis shell (R_O/R_I = 1.02, nu = 0.48)", "breathing root of the propagator (n = 0)",
+             breathing, radial_root(3.0, 3.7, **THESIS), "textbook radial frequency equation (j_1, y_1, brentq)", 1e-10)
     assert abs(breathing - 3.34105) < 1e-5  # regression value, measured on the thesis shell; checked by the line above
     thin = thin_shell_spheroidal(2, **THESIS)
     assert abs(lower / thin[0] - 1.0) < 1e-3 and abs(upper / thin[1] - 1.0) < 1e-3
