@@ -35,17 +35,18 @@ def test_inflation_and_collapse_tutorial(tmp_path):
 
     The closed form it evaluates must be the thesis's (2.117) as the reference module computes it (to round-off);
     the 3D inflation the 1D nonlinear solution (measured 1.1e-4 at this mesh, asserted 1e-3), 26 % above the closed
-    form; the collapse time the 1D nonlinear dynamics' 0.495671 (measured 7.6e-4, asserted 5e-3: the linear 0.470 is
+    form; the collapse time the 1D nonlinear dynamics' (0.495671; measured 7.6e-4, asserted 5e-3: the linear 0.470 is
     5 % off) and its linear time pi/(2 omega_1) the root of (2.154).
     """
-    from workbench.references import breathing, radial
+    from workbench.references import breathing, radial, radial_dynamics
 
     key = run_tutorial(tmp_path, "inflation_and_collapse", "collapse_curve.png")
     assert key["closed_form_2_117"] == pytest.approx(radial.linear_inflation(0.01, 1.02, 0.48).y[0] - 1, rel=1e-12)
     nonlinear = radial.nonlinear_inflation(0.01, 1.02, 0.48).y[0] - 1
     assert key["inner_displacement"] == pytest.approx(nonlinear, rel=1e-3)
     assert key["inner_displacement"] / key["closed_form_2_117"] - 1 == pytest.approx(0.260, abs=5e-3)
-    assert key["collapse_time"] == pytest.approx(0.495671, rel=5e-3)  # 1D nonlinear radial dynamics (README)
+    reference = radial_dynamics.radial_collapse(0.01, 1.02, 0.48, end_time=0.6 * 2 * math.pi / breathing.breathing_frequency(1.02, 0.48))
+    assert key["collapse_time"] == pytest.approx(reference.collapse_time, rel=5e-3)
     assert key["collapse_time_linear"] == pytest.approx(breathing.collapse_time_linear(1.02, 0.48), rel=1e-9)
     gamma_ns = math.sqrt(1100 * 1e-12 / 20e6) * 1e9
     assert key["collapse_time_ns"] == pytest.approx(key["collapse_time"] * gamma_ns, rel=1e-12)
