@@ -33,7 +33,7 @@ from workbench.core.spherical import bubble_reference, rest_displacements
 from workbench.fem import compat, effects
 from workbench.fem.fields import FieldWriter
 from workbench.fem.problem import ShellProblem, build, dynamics_settings
-from workbench.post import nonspherical, plots
+from workbench.post import nonspherical, plots, renders
 from workbench.post.recorders import Snapshots
 from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
 from workbench.references import breathing, radial, radial_dynamics
@@ -228,6 +228,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
         out.defer("plots", lambda: plots.collapse_plots(out.directory, model, history, motion, linear,
                                                         radial.linear_inflation(p_hat, ratio, nu)))
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
+    if writer is not None and writer.xdmf and scene.output.renders:
+        out.defer("renders", lambda: renders.render(out.directory, "fields.xdmf",
+                                                    renders.collapse_frames(recorder.compressed_time, growth), log))
     problem.timings.add_phase("post_processing", time.perf_counter() - post_start)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
 

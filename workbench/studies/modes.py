@@ -34,7 +34,7 @@ from workbench.fem.coupling import GlobalCoupling
 from workbench.fem.fields import ModeWriter
 from workbench.fem.modal import modal_forms
 from workbench.fem.problem import ShellProblem, build
-from workbench.post import plots
+from workbench.post import plots, renders
 from workbench.post.modeshapes import ModeClassifier, group_modes
 from workbench.references import breathing, sphere_modes
 from workbench.references.bubble import breathing_frequency, thin_shell_frequency
@@ -231,6 +231,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
             f"from the stress-free root of det M ({omega_exact:.8g})")
     if scene.output.fields:
         out.defer("mode shapes", lambda: ModeWriter(disc, out.directory).write(pairs, modes), collective=True)
+        if scene.output.renders:
+            out.defer("renders", lambda: renders.render(out.directory, "modes.xdmf", renders.mode_frames(modes), log))
     if scene.output.plots:
         out.defer("plots", lambda: plots.spectrum_plot(out.directory, model, modes, omega_exact, results["mode_groups"]))
     return study_summary(problem, results, reference, error, [], terms=terms, eigensolve=eigensolve_seconds,

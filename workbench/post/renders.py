@@ -1,0 +1,103 @@
+"""Pictures of the shell from ParaView: the run's XDMF drawn by workbench/paraview/show_shell.py under pvbatch.
+
+Rendering is an optional output (``output.renders``), queued by a study with ``RunOutput.defer`` after its
+field files, so it runs on rank 0 once summary.json holds the answer, and a failed render costs no result.
+Where ParaView is not installed the run log says so in one note and nothing is rendered. pvbatch draws
+through X: without a display it runs under xvfb-run, or, where that is missing too, with
+``--force-offscreen-rendering`` (which works only in a ParaView built for EGL or OSMesa).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "paraview"
+SHOW_SHELL = SCRIPTS / "show_shell.py"
+#: Seconds one pvbatch call may take (measured: 3.5 s for three pictures of a coarse octant, 2 s of it start-up).
+TIMEOUT_S = 300.0
+#: The lowest modes drawn (rigid modes left out).
+MODES_DRAWN = 4
+#: What a machine without ParaView needs, for the note.
+INSTALL = "Debian: apt-get install paraview python3-paraview xvfb xauth"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One picture: the state nearest ``time`` (nondimensional; a mode's index) saved as ``png``, titled ``title``."""
+
+    time: float
+    png: str
+    title: str
+
+
+def pvbatch_command() -> list[str] | None:
+    """How to start pvbatch here: directly with a display, else under xvfb-run, else offscreen; None without it."""
+    pvbatch = shutil.which("pvbatch")
+    if pvbatch is None:
+        return None
+    if os.environ.get("DISPLAY"):
+        return [pvbatch]
+    xvfb_run = shutil.which("xvfb-run")
+    return [xvfb_run, "-a", pvbatch] if xvfb_run else [pvbatch, "--force-offscreen-rendering"]
+
+
+def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str], None]) -> list[str]:
+    """Draw ``frames`` of ``directory/xdmf`` in one pvbatch call; the PNG names written.
+
+    ParaView absent: one note in the log and nothing. Raises RuntimeError if pvbatch fails or takes longer
+    than TIMEOUT_S (the deferred-output runner notes it as a warning); no half-written PNG is left."""
+    command = pvbatch_command()
+    if command is None:
+        log(f"note: no pictures of the shell: ParaView's pvbatch is not installed ({INSTALL})")
+        return []
+    if not (directory / xdmf).is_file():
+        raise RuntimeError(f"{xdmf} is not in the run directory (the fields went elsewhere): nothing to draw")
+    argv = [*command, str(SHOW_SHELL), str(directory / xdmf)]
+    for frame in frames:
+        argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
+    try:
+        result = subprocess.run(argv, capture_output=True, text=True, timeout=TIMEOUT_S, start_new_session=True)
+    except subprocess.TimeoutExpired:
+        _remove_partial(directory, frames)
+        raise RuntimeError(f"pvbatch took longer than {TIMEOUT_S:.0f} s") from None
+    if result.returncode != 0:
+        _remove_partial(directory, frames)
+        tail = (result.stderr.strip().splitlines() or ["no message"])[-1]
+        if "No module named 'paraview'" in result.stderr:
+            tail += f" (ParaView's Python modules are missing; {INSTALL})"
+        raise RuntimeError(f"pvbatch failed (exit status {result.returncode}): {tail}")
+    written = [frame.png for frame in frames if (directory / frame.png).is_file()]
+    log(f"pictures of the shell (ParaView): {', '.join(written)}")
+    return written
+
+
+def _remove_partial(directory: Path, frames: list[Frame]) -> None:
+    """Delete the temporary files a stopped pvbatch left (show_shell.py writes .<name>.tmp<pid>.png, then renames)."""
+    for frame in frames:
+        for leftover in directory.glob(f".{frame.png}.tmp*.png"):
+            leftover.unlink(missing_ok=True)
+
+
+def collapse_frames(compressed_time: float | None, growth: dict) -> list[Frame]:
+    """The released shell (t = 0), its most compressed state and, where the non-spherical flag tripped, its state then."""
+    frames = [Frame(0.0, "shell_release.png", "released")]
+    if compressed_time is not None:
+        frames.append(Frame(compressed_time, "shell_compressed.png", "most compressed"))
+    if growth.get("flagged"):
+        frames.append(Frame(growth["flag_time"], "shell_non_spherical.png", "non-spherical flag"))
+    return frames
+
+
+def mode_frames(modes: list[dict], count: int = MODES_DRAWN) -> list[Frame]:
+    """The ``count`` lowest elastic modes (summary.json's ``modes``, each drawn at 'time' = its index), labelled
+    with their family and degree."""
+    elastic = sorted((m for m in modes if m["kind"] != "rigid"), key=lambda m: m["omega"])[:count]
+    return [Frame(float(m["index"]), f"mode_{m['index']}.png",
+                  f"{m['kind']} n = {m['degree']}, omega gamma = {m['omega']:.5g} ({m['frequency_hz'] / 1e6:.4g} MHz)")
+            for m in elastic]
+
