@@ -11,7 +11,8 @@ of the face; the deformation modes are n >= 2.
 
 A breathing shell compressed past its buckling pressure lets these grow; the
 run is then flagged when the non-spherical RMS exceeds ``FLAG_FRACTION`` of
-the initial displacement, and the values read after that time are not
+the largest radial displacement of the run (the initial one for a released
+shell, the driven amplitude for one driven from rest), and the values read after that time are not
 reported as the spherical answer. The modal check takes the most compressed
 state and counts the negative eigenvalues of K phi = omega^2 M phi, K the
 tangent stiffness of the elastic energy there (workbench.solvers.eigen), with the
@@ -35,7 +36,7 @@ from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmon
 from workbench.solvers.eigen import count_below, solve_eigenproblem
 
 MAX_DEGREE = 16
-#: Non-spherical RMS of the inner face, as a fraction of the initial inner displacement, that flags buckling.
+#: Non-spherical RMS of the inner face, as a fraction of the largest inner radial displacement, that flags buckling.
 FLAG_FRACTION = 0.01
 #: Amplitudes (R_I) below this are round-off: the degree is absent (an octant's odd degrees).
 ROUND_OFF = 1e-13
@@ -90,15 +91,16 @@ class InnerFaceHarmonics:
         return self.comm.bcast(result, root=0)
 
 
-def growth_report(t: np.ndarray, spread: np.ndarray, degrees: dict[int, np.ndarray], initial_displacement: float) -> dict:
+def growth_report(t: np.ndarray, spread: np.ndarray, degrees: dict[int, np.ndarray], displacement: np.ndarray) -> dict:
     """The non-spherical growth of a run: flag time, growth factors and mean e-folding rates (per gamma).
 
-    ``spread`` is the inner face's RMS spread, ``degrees`` the amplitude histories by degree (n >= 1).
+    ``spread`` is the inner face's RMS spread, ``degrees`` the amplitude histories by degree (n >= 1),
+    ``displacement`` the inner face's mean radial displacement from rest (all R_I).
     Growth of a degree: from its smallest amplitude before its largest to that largest (an imperfect
     shell's own degree is partly rounded out by the inflation and passes through a minimum in the
     compression before it grows); rate: the logarithm of the factor over the time between the two.
-    The flag fires at the first time the spread exceeds FLAG_FRACTION |initial_displacement|."""
-    threshold = FLAG_FRACTION * abs(initial_displacement)
+    The flag fires at the first time the spread exceeds FLAG_FRACTION max |displacement|."""
+    threshold = FLAG_FRACTION * float(np.max(np.abs(displacement)))
     above = np.nonzero(spread > threshold)[0] if threshold > 0 else np.array([], dtype=int)
     per_degree = {}
     for n, a in degrees.items():

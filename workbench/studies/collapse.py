@@ -188,7 +188,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if metrics["period"] is None:
         log("note: the run ended before a full period (needs about 1.3 periods); results.period is null")
     spread = history.column("inner_spread")
-    growth = nonspherical.growth_report(t, spread, recorder.degrees(), history.rows[0]["inner_radial_displacement"] - rest[0])
+    growth = nonspherical.growth_report(t, spread, recorder.degrees(), inner)
     growth["seeded_degree"] = model.geometry.imperfection_degree if model.geometry.imperfection else None
     if growth["flagged"] or scene.study.stability_check:
         growth["modal_check"] = nonspherical.modal_check(disc, problem.material, recorder.compressed_state, omega_1, log)
@@ -278,7 +278,7 @@ def flag_note(growth: dict, dropped: list[str]) -> str:
     return (f"note: non-spherical motion grew from {growth['initial_spread']:.2g} to {growth['max_spread']:.2g} R_I (RMS "
             f"over the inner face; {'the seeded ' if growth['seeded_degree'] else ''}degree {degree} by a factor "
             f"{growth['degrees'][str(degree)]['growth_factor']:.3g}, the largest now degree {growth['dominant_degree']}), "
-            f"flagged at t = {growth['flag_time']:.4g} (RMS above {nonspherical.FLAG_FRACTION:.0%} of the initial "
+            f"flagged at t = {growth['flag_time']:.4g} (RMS above {nonspherical.FLAG_FRACTION:.0%} of the largest "
             f"displacement); "
             + ("the most compressed state is unstable (dynamic buckling)" if unstable else
                "the most compressed state is stable: not buckling, a parametric or mesh-coupled transfer into those modes")
