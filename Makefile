@@ -18,7 +18,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup setup-viz debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs clean
+.PHONY: setup setup-viz debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs verification clean
 
 setup: debs $(VENV)/.installed
 
@@ -86,6 +86,11 @@ accuracy-docs: setup
 docs: setup
 	$(PY) -c "import pathlib, workbench.core.scene_docs as s; pathlib.Path('docs/scene_reference.md').write_text(s.reference_markdown())"
 	$(PY) -c "import workbench.core.scene_json_schema as j; j.write_scene_json_schema('docs/scene.schema.json')"
+
+# Run the tests that record what they verify (about a minute) and regenerate docs/verification.json and
+# docs/verification.md from their entries and the committed accuracy ladders (docs/accuracy/*.json).
+verification: setup
+	$(PY) -m workbench.core.verification_report --run
 
 clean:
 	rm -rf $(VENV) results *.egg-info

@@ -12,6 +12,7 @@ still runs; its files go to ``results/benchmarks/smoke/`` unless ``--out`` says 
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import platform
@@ -354,7 +355,17 @@ def index_markdown(directory: Path) -> str:
              "Each page here is written by its script in `benchmarks/` (this index too, by every one of them). Ratios",
              "measured within one run are the numbers to quote: the machines are shared.", "",
              "| page | written by | on |", "|---|---|---|"]
+    scripts = {path.name: path for path in Path(__file__).parent.glob("[!_]*.py")}
     for path in sorted(directory.glob("*.json")):
         record = json.loads(path.read_text())
         lines.append(f"| [{record['title']}]({path.stem}.md) | `{record['command']}` | {record['generated']} |")
+        scripts.pop(record["command"].split()[0].removeprefix("benchmarks/"), None)
+    if scripts:
+        lines += ["", "Scripts without a page here yet (run one to write it):", "",
+                  *(f"- `benchmarks/{name}`: {_summary_line(path)}" for name, path in sorted(scripts.items()))]
     return "\n".join(lines) + "\n"
+
+
+def _summary_line(script: Path) -> str:
+    """The first line of a script's module docstring: what it measures."""
+    return (ast.get_docstring(ast.parse(script.read_text())) or "").split("\n", 1)[0]
