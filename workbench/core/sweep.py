@@ -17,7 +17,10 @@ A sweep file (TOML) says what to vary::
 
 ``[[sweep.bases]]`` tables (``scene``, ``set``) give each base scene its own
 overrides, applied after the swept values. ``[plot]`` (optional) draws
-result columns against a swept key (see ``sweep_plot``).
+result columns against a swept key (see ``sweep_plot``). The tables of keys
+below (``SWEEP_FIELDS`` and the others) describe the format once, for this
+loader and for docs/sweep.schema.json, the JSON Schema TOML editors check
+sweep files with.
 
 Every case is validated (scene, study scope, cheap physics) before any case
 runs. Each case runs through ``runner.run_scene`` into its own directory; a
@@ -52,9 +55,65 @@ from workbench.core.schema import SceneError
 if TYPE_CHECKING:
     from workbench.studies.base import Study
 
-SWEEP_KEYS = {"base", "bases", "set", "parallel", "ranks_per_case", "name"}
-PLOT_KEYS = {"x", "x_scale", "x_label", "y_label", "y_scale", "log_x", "series", "file", "title"}
-SERIES_KEYS = {"column", "label", "scale_by", "study", "style"}
+
+@dataclass(frozen=True)
+class SweepKey:
+    """A key of a sweep file's table: its JSON type (or types), what it holds (with its default), whether it must be
+    given, its choices or least value, and for an array the JSON type of its items or the keys of its tables."""
+
+    type: str | tuple[str, ...]
+    doc: str
+    required: bool = False
+    choices: tuple[str, ...] = ()
+    minimum: int | None = None
+    items: str | dict[str, SweepKey] | None = None
+
+
+#: The tables of a sweep file and what each holds. These tables of keys are the one description of the format:
+#: load_sweep refuses any other key and a value of another type, and workbench.core.scene_json_schema turns them
+#: into docs/sweep.schema.json for TOML editors.
+SWEEP_TABLES = {
+    "sweep": "What to run: the base scene file(s), the overrides of every case, how the cases share the MPI ranks.",
+    "grid": "Every combination of these: dotted scene keys to non-empty lists of values.",
+    "zip": "These together, one value of each per case: dotted scene keys to non-empty lists of equal lengths.",
+    "plot": "Optional: result columns of sweep.csv against a swept key, one line per [[plot.series]], drawn after the sweep.",
+}
+BASE_FIELDS = {
+    "scene": SweepKey("string", "The base scene file, relative to the sweep file.", required=True),
+    "set": SweepKey("array", "Overrides of this base's cases (key=value), applied after the swept values.", items="string"),
+}
+SWEEP_FIELDS = {
+    "base": SweepKey(("string", "array"), "The base scene file, or a list of them, relative to the sweep file; "
+                     "or give [[sweep.bases]] instead.", items="string"),
+    "bases": SweepKey("array", "Base scenes with their own overrides, instead of `base`.", items=BASE_FIELDS),
+    "set": SweepKey("array", "Overrides of every case (key=value), applied before the swept values.", items="string"),
+    "parallel": SweepKey("string", "\"split\": the cases spread over the ranks; \"all\": each case on all ranks. "
+                         "Default: \"split\".", choices=("split", "all")),
+    "ranks_per_case": SweepKey("integer", "Under \"split\", the size of each case's communicator. Default: 1.", minimum=1),
+    "name": SweepKey("string", "The sweep's name in sweep.json. Default: the sweep file's name without `.toml`."),
+}
+SERIES_FIELDS = {
+    "column": SweepKey("string", "The sweep.csv column drawn.", required=True),
+    "label": SweepKey("string", "The legend entry. Default: the column."),
+    "scale_by": SweepKey("string", "A column to multiply by first, e.g. `time_scale_s` for a nondimensional time."),
+    "study": SweepKey("string", "Only the rows of this study."),
+    "style": SweepKey("string", "A matplotlib format string. Default: \"o-\"."),
+}
+PLOT_FIELDS = {
+    "x": SweepKey("string", "The swept key on the horizontal axis.", required=True),
+    "x_scale": SweepKey("number", "A factor on x, e.g. 1e-6 for MPa from Pa. Default: 1."),
+    "x_label": SweepKey("string", "The horizontal axis label. Default: `x`."),
+    "y_label": SweepKey("string", "The vertical axis label. Default: none."),
+    "y_scale": SweepKey("number", "A factor on every series, e.g. 1e9 for ns from s. Default: 1."),
+    "log_x": SweepKey("boolean", "A logarithmic horizontal axis. Default: false."),
+    "series": SweepKey("array", "The lines drawn, one [[plot.series]] table each; rows that did not converge are left out.",
+                       required=True, items=SERIES_FIELDS),
+    "file": SweepKey("string", "The image file, in the sweep's output directory. Default: \"sweep.png\"."),
+    "title": SweepKey("string", "The plot's title. Default: none."),
+}
+SWEEP_KEYS, PLOT_KEYS, SERIES_KEYS = set(SWEEP_FIELDS), set(PLOT_FIELDS), set(SERIES_FIELDS)
+_PYTHON_TYPES = {"string": str, "number": (int, float), "integer": int, "boolean": bool, "array": list}
+_TYPE_NAMES = {"string": "a string", "number": "a number", "integer": "an integer", "boolean": "true or false", "array": "an array"}
 
 
 class SweepError(ValueError):
@@ -119,7 +178,7 @@ def _bases(spec: dict, source: Path) -> list[tuple[Path, list[str]]]:
         _need(isinstance(spec["bases"], list) and spec["bases"], source, "sweep.bases", "must be a non-empty array of tables")
         bases = []
         for i, table in enumerate(spec["bases"]):
-            _need(isinstance(table, dict) and "scene" in table and set(table) <= {"scene", "set"}, source,
+            _need(isinstance(table, dict) and _required(BASE_FIELDS) <= set(table) <= set(BASE_FIELDS), source,
                   f"sweep.bases[{i}]", "must be a table with `scene` (a file) and optional `set` (a list of key=value)")
             bases.append((table["scene"], table.get("set", [])))
     else:
@@ -163,24 +222,26 @@ def load_sweep(path: str | Path, allow_large: bool = False) -> Sweep:
         raise SweepError(f"{source}: no such file") from None
     except tomllib.TOMLDecodeError as error:
         raise SweepError(f"{source}: not valid TOML: {error}") from None
-    unknown = set(raw) - {"sweep", "grid", "zip", "plot"}
-    _need(not unknown, source, ", ".join(sorted(unknown)), "unknown table (allowed: [sweep], [grid], [zip], [plot])")
+    unknown = set(raw) - set(SWEEP_TABLES)
+    _need(not unknown, source, ", ".join(sorted(unknown)), f"unknown table (allowed: {', '.join(f'[{t}]' for t in SWEEP_TABLES)})")
     spec = raw.get("sweep", {})
     _need(not (set(spec) - SWEEP_KEYS), source, "sweep", f"unknown key(s) {sorted(set(spec) - SWEEP_KEYS)}")
     shared = spec.get("set", [])
     _need(isinstance(shared, list) and all(isinstance(s, str) for s in shared), source, "sweep.set",
           "must be a list of key=value strings")
-    parallel = spec.get("parallel", "split")
-    _need(parallel in ("split", "all"), source, "sweep.parallel", f"must be \"split\" or \"all\", got {parallel!r}")
-    ranks_per_case = spec.get("ranks_per_case", 1)
-    _need(isinstance(ranks_per_case, int) and ranks_per_case >= 1, source, "sweep.ranks_per_case",
-          f"must be an integer >= 1, got {ranks_per_case!r}")
+    parallel, modes = spec.get("parallel", "split"), SWEEP_FIELDS["parallel"].choices
+    _need(parallel in modes, source, "sweep.parallel", f"must be {' or '.join(map(json.dumps, modes))}, got {parallel!r}")
+    ranks_per_case, least = spec.get("ranks_per_case", 1), SWEEP_FIELDS["ranks_per_case"].minimum
+    _need(isinstance(ranks_per_case, int) and ranks_per_case >= least, source, "sweep.ranks_per_case",
+          f"must be an integer >= {least}, got {ranks_per_case!r}")
     plot = raw.get("plot")
     if plot is not None:
         _check_plot(plot, source)
     combos = _combinations(raw, source)
+    bases = _bases(spec, source)
+    _check_types(spec, SWEEP_FIELDS, source, "sweep")
     cases = []
-    for base, own in _bases(spec, source):
+    for base, own in bases:
         for values in combos:
             overrides = [*shared, *(_override(k, v) for k, v in values.items()), *own]
             index = len(cases)
@@ -194,13 +255,39 @@ def load_sweep(path: str | Path, allow_large: bool = False) -> Sweep:
     return Sweep(spec.get("name", source.stem), source, keys, tuple(cases), parallel, ranks_per_case, plot)
 
 
+def _required(keys: dict[str, SweepKey]) -> set[str]:
+    return {name for name, key in keys.items() if key.required}
+
+
+def _check_types(table: dict, keys: dict[str, SweepKey], source: Path, where: str) -> None:
+    """Refuse a value whose JSON type is not its key's (nor an array item's, where the items have a type), naming the key.
+
+    The tables of an array (``items`` keys) are checked by the caller, one by one. A boolean is no number here, as
+    in JSON Schema; an integer is a number.
+    """
+    def of_type(value, json_type: str) -> bool:
+        return isinstance(value, _PYTHON_TYPES[json_type]) and (json_type == "boolean" or not isinstance(value, bool))
+
+    for name, value in table.items():
+        key = keys[name]
+        types = (key.type,) if isinstance(key.type, str) else key.type
+        _need(any(of_type(value, t) for t in types), source, f"{where}.{name}",
+              f"must be {' or '.join(_TYPE_NAMES[t] for t in types)}, got {value!r}")
+        if isinstance(value, list) and isinstance(key.items, str):
+            for i, item in enumerate(value):
+                _need(of_type(item, key.items), source, f"{where}.{name}[{i}]", f"must be {_TYPE_NAMES[key.items]}, got {item!r}")
+
+
 def _check_plot(plot: dict, source: Path) -> None:
-    _need(isinstance(plot, dict) and "x" in plot and "series" in plot, source, "plot",
+    """The [plot] table's keys and types, checked before any case runs (the plot is drawn after the last)."""
+    _need(isinstance(plot, dict) and _required(PLOT_FIELDS) <= set(plot), source, "plot",
           "needs `x` (a swept key) and [[plot.series]] tables")
     _need(not (set(plot) - PLOT_KEYS), source, "plot", f"unknown key(s) {sorted(set(plot) - PLOT_KEYS)}")
+    _check_types(plot, PLOT_FIELDS, source, "plot")
     for i, series in enumerate(plot["series"]):
-        _need(isinstance(series, dict) and "column" in series and not (set(series) - SERIES_KEYS), source,
+        _need(isinstance(series, dict) and _required(SERIES_FIELDS) <= set(series) and not (set(series) - SERIES_KEYS), source,
               f"plot.series[{i}]", f"needs `column`; allowed keys {sorted(SERIES_KEYS)}")
+        _check_types(series, SERIES_FIELDS, source, f"plot.series[{i}]")
 
 
 def case_status(directory: Path) -> dict | None:
