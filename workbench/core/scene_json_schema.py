@@ -1,10 +1,13 @@
-"""A JSON Schema of scene files, docs/scene.schema.json, generated from the scene schema so TOML editors check scenes as they are typed.
+"""JSON Schemas of scene and sweep files, docs/scene.schema.json and docs/sweep.schema.json, generated from the
+workbench's own descriptions of the two formats so TOML editors check the files as they are typed.
 
 ``scene_json_schema()`` turns the rows of ``workbench.core.scene_format.schema()`` (the common rows and every
-study's own) into a JSON Schema; ``make docs`` writes it with ``write_scene_json_schema`` and ``.taplo.toml``
-associates ``runs/**/*.toml`` with it (taplo, Even Better TOML). Each key carries its type, choices, numeric
-bounds (exclusive where the workbench's check is strict), default, and a title and description giving the
-unit, the default and the rules the schema cannot state.
+study's own) into a JSON Schema; ``sweep_json_schema()`` turns the key tables of ``workbench.core.sweep``
+(``SWEEP_FIELDS`` and the others) into one. ``make docs`` writes both with ``write_json_schemas`` and
+``.taplo.toml`` associates ``runs/**/*.toml`` with the first, the sweep files with the second (taplo, Even
+Better TOML). Each scene key carries its type, choices, numeric bounds (exclusive where the workbench's check is
+strict), default, and a title and description giving the unit, the default and the rules the schema cannot
+state.
 
 Like the loader, the schema refuses: an unknown table or key (``additionalProperties: false``), a value of the
 wrong type, a bad choice, a number out of its numeric bounds, a missing required key, a key given where its
@@ -20,7 +23,14 @@ meshed shell (``workbench.core.scene.check_scales``); a key that differs from th
 not); non-finite numbers; and each study's own ``validate`` (the mixed form's limits, the tables the reduced
 model needs, the physics).
 
-Dialect: the file declares draft 2020-12 but uses only keywords that mean the same in draft 7 (no ``$ref``,
+The sweep schema refuses, like ``workbench.core.sweep.load_sweep``: an unknown table or key, a value of the
+wrong type, a bad ``sweep.parallel``, ``sweep.ranks_per_case`` below 1, both or neither of ``sweep.base`` and
+[[sweep.bases]], nothing to sweep, a swept key that is no scene key, an empty list of values, and a swept value
+the key refuses alone (its type, choices, numeric bounds). It leaves to the workbench, which checks every case
+before any runs: [zip] lists of equal lengths, a key both in [grid] and [zip], the base scene files, the
+``set`` overrides, and each case as a scene (the conditions, the rules between keys, the study's scope).
+
+Dialect: each file declares draft 2020-12 but uses only keywords that mean the same in draft 7 (no ``$ref``,
 ``$defs``, ``dependentRequired``, ``prefixItems``, ``unevaluatedProperties``): taplo's validator is built
 without the 2019-09 and 2020-12 drafts and reads every schema as draft 7.
 """
@@ -36,6 +46,7 @@ from workbench.core.presets import with_presets
 from workbench.core.scene import CLOSED_SECTORS, EFFECT_NEEDS, EFFECTS
 from workbench.core.scene_format import schema
 from workbench.core.schema import FILE_STEM, REQUIRED, Bound, Field, Pattern, Schema, Sentinel
+from workbench.core.sweep import PLOT_FIELDS, SWEEP_FIELDS, SWEEP_TABLES, SweepKey
 from workbench.studies.registry import STUDIES
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
@@ -182,15 +193,77 @@ def scene_json_schema() -> dict[str, Any]:
             "allOf": [tables, *_conditions(rules), *_rules_between_keys(rules)]}
 
 
-def scene_json_schema_text() -> str:
-    """scene_json_schema() as the shipped file holds it: indent 2, sorted keys, a newline at the end."""
-    return json.dumps(scene_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+def _sweep_table(where: str, doc: str, keys: dict[str, SweepKey], array: bool = False) -> dict[str, Any]:
+    """One table of a sweep file ([where], or [[where]] for an array's) from its keys: their types, docs, choices and
+    least values, the tables of an array, the keys required, and no other key."""
+    properties: dict[str, Any] = {}
+    for name, key in keys.items():
+        value: dict[str, Any] = {"title": name, "description": key.doc, "type": key.type if isinstance(key.type, str) else list(key.type)}
+        if key.choices:
+            value["enum"] = list(key.choices)
+        if key.minimum is not None:
+            value["minimum"] = key.minimum
+        if isinstance(key.items, dict):
+            value["items"] = _sweep_table(f"{where}.{name}", key.doc, key.items, array=True)
+        elif key.items is not None:
+            value["items"] = {"type": key.items}
+        properties[name] = value
+    out: dict[str, Any] = {"title": f"[[{where}]]" if array else f"[{where}]", "description": doc, "type": "object",
+                           "properties": properties, "additionalProperties": False}
+    required = [name for name, key in keys.items() if key.required]
+    if required:
+        out["required"] = required
+    return out
 
 
-def write_scene_json_schema(path: str | Path) -> Path:
-    """Write the JSON Schema to ``path`` (docs/scene.schema.json) through a temporary file and a rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(scene_json_schema_text(), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+def _swept_values(section: str, rules: Schema) -> dict[str, Any]:
+    """[grid] or [zip]: scene keys, no other, to non-empty lists of values each of which the key admits alone."""
+    keys = {}
+    for row in rules.fields:
+        value = _key_schema(row)
+        title = value.pop("title")
+        for said in ("description", "default"):  # said once, by the scene schema
+            value.pop(said, None)
+        keys[row.key] = {"title": title, "description": f"Values of `{row.key}`, one a case: {row.doc.rstrip('.')}.",
+                         "type": "array", "minItems": 1, "items": value}
+    return {"title": f"[{section}]", "description": SWEEP_TABLES[section], "type": "object", "properties": keys,
+            "additionalProperties": False}
+
+
+def sweep_json_schema() -> dict[str, Any]:
+    """The JSON Schema of a sweep file: the tables, then the rules between them (a base, something to sweep)."""
+    rules = schema()
+    sections = {"sweep": _sweep_table("sweep", SWEEP_TABLES["sweep"], SWEEP_FIELDS), "grid": _swept_values("grid", rules),
+                "zip": _swept_values("zip", rules), "plot": _sweep_table("plot", SWEEP_TABLES["plot"], PLOT_FIELDS)}
+    tables = {"type": "object", "properties": sections, "additionalProperties": False, "required": ["sweep"]}
+    one_base = {"description": "Either `sweep.base` or [[sweep.bases]], not both.",
+                "if": _in_section("sweep", {"required": ["bases"]}),
+                "then": _in_section("sweep", {"properties": {"base": False}}), "else": _in_section("sweep", {"required": ["base"]})}
+    something = {"description": "Something to sweep: a [grid] or a [zip] with a key.",
+                 "if": {"not": _in_section("zip", {"minProperties": 1})}, "then": _in_section("grid", {"minProperties": 1})}
+    return {"$schema": DIALECT, "title": "Workbench sweep file",
+            "description": "A sweep (runs/sweep_*.toml, runs/trend_*.toml): runs of one or more base scenes over lists or grids "
+                           "of scene key values, read by `workbench sweep`. Generated by workbench.core.scene_json_schema, "
+                           "whose docstring lists what the workbench checks beyond it.",
+            "allOf": [tables, one_base, something]}
+
+
+def json_schema_text(json_schema: dict[str, Any]) -> str:
+    """A schema as the shipped files hold it: indent 2, sorted keys, a newline at the end."""
+    return json.dumps(json_schema, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+#: The shipped schema files (in docs/) and the generator of each.
+SCHEMA_FILES = {"scene.schema.json": scene_json_schema, "sweep.schema.json": sweep_json_schema}
+
+
+def write_json_schemas(directory: str | Path) -> list[Path]:
+    """Write every schema of SCHEMA_FILES into ``directory`` (docs/), each through a temporary file and a rename."""
+    written = []
+    for name, generate in SCHEMA_FILES.items():
+        path = Path(directory) / name
+        tmp = path.with_name(f".{name}.tmp{os.getpid()}")
+        tmp.write_text(json_schema_text(generate()), encoding="utf-8")
+        os.replace(tmp, path)
+        written.append(path)
+    return written
