@@ -81,11 +81,11 @@ bench-baseline: setup
 accuracy-docs: setup
 	$(VENV)/bin/workbench study accuracy runs/inflation.toml runs/collapse.toml runs/modes.toml --readme docs/accuracy/README.md
 
-# Regenerate the Scene reference, docs/scene_reference.md, and the scene files' JSON Schema,
-# docs/scene.schema.json, from the schema (after make accuracy-docs: the presets are in the schema).
+# Regenerate the Scene reference, docs/scene_reference.md, and the JSON Schemas of scene and sweep files,
+# docs/scene.schema.json and docs/sweep.schema.json (after make accuracy-docs: the presets are in the schema).
 docs: setup
 	$(PY) -c "import pathlib, workbench.core.scene_docs as s; pathlib.Path('docs/scene_reference.md').write_text(s.reference_markdown())"
-	$(PY) -c "import workbench.core.scene_json_schema as j; j.write_scene_json_schema('docs/scene.schema.json')"
+	$(PY) -c "import workbench.core.scene_json_schema as j; j.write_json_schemas('docs')"
 
 # Run the tests that record what they verify (about a minute) and regenerate docs/verification.json and
 # docs/verification.md from their entries and the committed accuracy ladders (docs/accuracy/*.json).
