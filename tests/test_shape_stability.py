@@ -124,15 +124,36 @@ def test_floquet_in_water_of_an_undisturbed_shell_gives_the_liquid_loaded_freque
 def test_floquet_growth_of_the_headline_release_is_degree_fourteen():
     """The thesis's shell released from p = 0.01 mu: degree 2 is stable over a period (|mu| = 1), degree 14 grows
     fastest of 12, 14 and 16 (measured 75.5, 190.4 and 140.7 a period), the degree that dominates the 3D headline
-    run's shape motion (an independent, mesh-based result). The step is converged: at half the step the growth of
+    run's shape motion (an independent, mesh-based result), by a real positive multiplier: it diverges while the
+    shell is compressed, as a buckling mode does, rather than resonating. The step is converged: at half the step the growth of
     degree 14 moves by 6.6e-5 of itself (asserted 1e-4). 190.4 is this model's own value, pinned as a regression (1 %)."""
-    growth = {n: shapes.floquet(shapes.shape_model(n, THIN, NU), inner_pressure=0.01).growth_per_period
-              for n in (2, 12, 14, 16)}
+    results = {n: shapes.floquet(shapes.shape_model(n, THIN, NU), inner_pressure=0.01) for n in (2, 12, 14, 16)}
+    growth = {n: result.growth_per_period for n, result in results.items()}
+    assert results[14].resonance == "harmonic"  # a real positive multiplier: divergence while compressed
     assert growth[2] == pytest.approx(1.0, abs=1e-9)
     assert growth[14] > max(growth[12], growth[16])
     assert growth[14] == pytest.approx(190.4, rel=0.01)
     halved = shapes.floquet(shapes.shape_model(14, THIN, NU), inner_pressure=0.01, cfl=0.5 * shapes.CFL)
     assert halved.growth_per_period == pytest.approx(growth[14], rel=1e-4)
+
+
+@pytest.mark.fast
+def test_the_small_release_grows_degree_six_by_subharmonic_parametric_resonance():
+    """Released from p = 1e-3 mu the thesis's shell is statically stable at every radius it passes (degree 6's
+    omega^2 > 0 held at the inflated and at the equally compressed radius), yet over 50 periods its degree-6 shape
+    grows in 3D: the Floquet model says why. Degree 6 is the one whose frequency is half the breathing one (1.683
+    against 3.341 / 2, asserted 2 %), and its largest multiplier is real and negative (measured -1.277 a period):
+    the shape flips sign each period, the principal parametric resonance, not buckling. Degree 4, 7 % below the
+    half frequency, lies outside the resonance band at this amplitude (|mu| = 1)."""
+    from workbench.references.breathing import breathing_frequency
+
+    six = shapes.shape_model(6, THIN, NU)
+    assert min(shapes.loaded_frequencies_squared(six, inner_pressure=1e-3)[0],
+               shapes.loaded_frequencies_squared(six, outer_pressure=1e-3)[0]) > 0
+    assert positive_frequencies(six)[0] == pytest.approx(breathing_frequency(THIN, NU) / 2, rel=0.02)
+    resonant = shapes.floquet(six, inner_pressure=1e-3)
+    assert resonant.resonance == "subharmonic" and 1.1 < resonant.growth_per_period < 1.5
+    assert shapes.floquet(shapes.shape_model(4, THIN, NU), inner_pressure=1e-3).resonance == "stable"
 
 
 SCENE = Path(__file__).resolve().parents[1] / "runs" / "shape_stability.toml"

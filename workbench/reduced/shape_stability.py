@@ -283,6 +283,12 @@ def buckling_pressure(outer_ratio: float, nu: float, degrees: range, upper: floa
     return best
 
 
+#: A degree is stable when its largest |multiplier| is below 1 + this (round-off of the monodromy's eigenvalues).
+STABLE_EXCESS = 1e-6
+#: A multiplier with |Im| below this fraction of its modulus is real.
+REAL_MULTIPLIER = 1e-6
+
+
 @dataclass(frozen=True)
 class FloquetResult:
     """The multipliers of one degree over one period of the base motion."""
@@ -301,6 +307,19 @@ class FloquetResult:
     def growth_rate(self) -> float:
         """log(growth per period) / period, per gamma."""
         return math.log(self.growth_per_period) / self.period
+
+    @property
+    def resonance(self) -> str:
+        """What the largest multiplier says: "stable" (on the unit circle); "subharmonic" (real and negative: the
+        shape flips sign each period, so it oscillates at half the base frequency, the principal parametric
+        resonance); "harmonic" (real and positive: at the base frequency, or a static divergence); "combination"
+        (a complex pair: two frequencies of the degree summing to the base frequency's multiple)."""
+        if self.growth_per_period < 1 + STABLE_EXCESS:
+            return "stable"
+        dominant = self.multipliers[np.argmax(np.abs(self.multipliers))]
+        if abs(dominant.imag) > REAL_MULTIPLIER * abs(dominant):
+            return "combination"
+        return "subharmonic" if dominant.real < 0 else "harmonic"
 
 
 class RadialBase:

@@ -94,10 +94,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
         result = shape_stability.floquet(model, p_hat)
         period = result.period
         results[str(n)] = {"growth_per_period": result.growth_per_period, "growth_rate": result.growth_rate,
-                           "growth_rate_per_s": result.growth_rate / tau, "stable": result.growth_per_period < 1 + 1e-6,
-                           "stress_free_omega": omega, "steps": result.steps}
-        rows.append((n, result.growth_per_period, result.growth_rate, omega))
-        out.log(f"  n = {n}: growth {result.growth_per_period:.6g} a period (rate {result.growth_rate:.4g} per gamma), "
+                           "growth_rate_per_s": result.growth_rate / tau, "stable": result.resonance == "stable",
+                           "resonance": result.resonance, "stress_free_omega": omega, "steps": result.steps}
+        rows.append((n, result.growth_per_period, result.growth_rate, result.resonance, omega))
+        out.log(f"  n = {n}: growth {result.growth_per_period:.6g} a period (rate {result.growth_rate:.4g} per gamma, "
+                f"{result.resonance}), "
                 f"stress-free omega {omega:.6g} (exact {exact[str(n)]:.6g}), {result.steps} steps")
     seconds = time.perf_counter() - start
     unstable = [n for n in degrees if not results[str(n)]["stable"]]
@@ -107,8 +108,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
                f"a period)" if unstable else "every degree stable"))
     text = io.StringIO()
     writer = csv.writer(text)
-    writer.writerow(["degree", "growth_per_period", "growth_rate", "stress_free_omega"])
-    writer.writerows([n, f"{g:.12g}", f"{r:.12g}", f"{w:.12g}"] for n, g, r, w in rows)
+    writer.writerow(["degree", "growth_per_period", "growth_rate", "resonance", "stress_free_omega"])
+    writer.writerows([n, f"{g:.12g}", f"{r:.12g}", kind, f"{w:.12g}"] for n, g, r, kind, w in rows)
     out.write_text("floquet.csv", text.getvalue())
     files = ["floquet.csv"]
     if scene.output.plots and out.comm.rank == 0:
