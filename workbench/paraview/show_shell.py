@@ -17,7 +17,8 @@ time is the most compressed state, the smallest inner radius in history.csv (``-
 shows its last state), drawn at the nearest written time; the shell is warped by its displacement at true
 scale (``--scale``; a mode shape, normalised to a largest component of 1, by 0.1 R_I). ``--render TIME PNG TITLE``
 (repeatable) saves several pictures of the same view in one call, with one colour range and one camera,
-so they compare. Coordinates and displacements are in units of R_I, times in the time scale gamma of
+so they compare; ``--meridian`` draws the section y = 0 instead (an open quarter's meridian), over the
+undeformed section in grey. Coordinates and displacements are in units of R_I, times in the time scale gamma of
 summary.json (``nondimensional.time_scale_s``).
 
 Only ParaView's own Python (and the standard library) is used: no workbench import.
@@ -55,6 +56,9 @@ DEFAULT_FIELDS = ("cauchy_hoop_over_mu", "displacement_over_RI", "mode_shape")
 MODE_SCALE = 0.1
 #: The direction the camera looks from (an octant's outer face, its three planes at the edges); z up.
 VIEW_FROM = (1.0, 0.75, 0.55)
+#: ``--meridian``: the section by the plane y = MERIDIAN_Y (R_I), just inside the symmetry plane y = 0, seen from -y;
+#: the undeformed section, in grey, lies UNDEFORMED_Y behind it (an angle of 2e-3 rad: the same section, drawn apart).
+MERIDIAN_Y, UNDEFORMED_Y = 1e-6, 2e-3
 
 #: A ProgrammableFilter script: the point arrays of every block (one per function) on the first block's grid.
 MERGE_BLOCKS = """
@@ -143,6 +147,15 @@ def point_arrays(source) -> dict[str, int]:
     return {name: source.PointData[name].GetNumberOfComponents() for name in source.PointData.keys()}
 
 
+def section(source, y: float):
+    """The section of ``source`` by the plane at ``y`` (R_I) normal to the y axis."""
+    cut = simple.Slice(Input=source)
+    cut.SliceType = "Plane"
+    cut.SliceType.Origin = [0.0, y, 0.0]
+    cut.SliceType.Normal = [0.0, 1.0, 0.0]
+    return cut
+
+
 def parse(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="show_shell.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("run", nargs="?", default=".", help="a run's output directory, or an .xdmf file (default: .)")
@@ -152,6 +165,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--png", help="save the picture here and exit (default: set up the view)")
     parser.add_argument("--render", nargs=3, action="append", default=[], metavar=("TIME", "PNG", "TITLE"),
                         help="save the state nearest TIME to PNG, titled TITLE (repeatable; one colour range for all)")
+    parser.add_argument("--meridian", action="store_true",
+                        help="the section y = 0 (the meridian of a quarter), deformed and coloured over the undeformed in grey")
     parser.add_argument("--size", nargs=2, type=int, default=(1000, 800), metavar=("WIDTH", "HEIGHT"), help="pixels")
     return parser.parse_args(argv)
 
@@ -159,7 +174,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
 class ShellView:
     """The warped, coloured shell in a render view, with its title and colour bar."""
 
-    def __init__(self, path: str, field: str | None, scale: float | None, size: tuple[int, int]):
+    def __init__(self, path: str, field: str | None, scale: float | None, size: tuple[int, int] | None,
+                 meridian: bool = False):
         self.reader, self.merged = open_series(path)
         self.times = written_times(self.reader) or [0.0]
         self.merged.UpdatePipeline(self.times[0])
@@ -176,9 +192,16 @@ class ShellView:
         factor = scale if scale is not None else (MODE_SCALE if self.modes else 1.0)
         self.warp = simple.WarpByVector(Input=self.merged, Vectors=["POINTS", self.vector], ScaleFactor=factor)
         self.view = simple.GetActiveViewOrCreate("RenderView")
-        self.view.ViewSize = list(size)
+        if size is not None:  # pictures; in the ParaView window the view keeps the window's size
+            self.view.ViewSize = list(size)
         self.view.OrientationAxesVisibility = 1
-        self.display = simple.Show(self.warp, self.view)
+        self.meridian = meridian
+        self.shown = section(self.warp, MERIDIAN_Y) if meridian else self.warp
+        if meridian:
+            undeformed = simple.Show(section(self.merged, UNDEFORMED_Y), self.view)
+            undeformed.ColorArrayName = ["POINTS", ""]
+            undeformed.AmbientColor = undeformed.DiffuseColor = [0.75, 0.75, 0.75]
+        self.display = simple.Show(self.shown, self.view)
         simple.ColorBy(self.display, ("POINTS", self.field, "Magnitude") if self.components > 1 else ("POINTS", self.field))
         self.lut = simple.GetColorTransferFunction(self.field)
         self.lut.AutomaticRescaleRangeMode = "Never"
@@ -195,11 +218,11 @@ class ShellView:
         """One colour range and one camera for the states at ``times``: the range and bounds over them all."""
         low, high, bounds = math.inf, -math.inf, [math.inf, -math.inf] * 3
         for time in times:
-            self.warp.UpdatePipeline(time)
-            info = self.warp.GetDataInformation()
+            self.shown.UpdatePipeline(time)
+            info = self.shown.GetDataInformation()
             box = info.GetBounds()
             bounds = [builtins.min(bounds[i], box[i]) if i % 2 == 0 else builtins.max(bounds[i], box[i]) for i in range(6)]
-            a, b = self.warp.PointData[self.field].GetRange(-1 if self.components > 1 else 0)
+            a, b = self.shown.PointData[self.field].GetRange(-1 if self.components > 1 else 0)
             low, high = builtins.min(low, a), builtins.max(high, b)
         if high <= low:
             high = low + builtins.max(builtins.abs(low), 1.0) * 1e-6
@@ -207,7 +230,8 @@ class ShellView:
         simple.GetOpacityTransferFunction(self.field).RescaleTransferFunction(low, high)
         centre = [(bounds[2 * i] + bounds[2 * i + 1]) / 2 for i in range(3)]
         self.view.CameraFocalPoint = centre
-        self.view.CameraPosition = [c + d for c, d in zip(centre, VIEW_FROM)]
+        self.view.CameraPosition = [c + d for c, d in zip(centre, (0.0, -1.0, 0.0) if self.meridian else VIEW_FROM)]
+        self.view.CameraParallelProjection = int(self.meridian)
         self.view.CameraViewUp = [0.0, 0.0, 1.0]
         self.view.ResetCamera(bounds)
 
@@ -228,7 +252,8 @@ def main(argv: list[str]) -> None:
     options = parse(argv)
     path = series_file(options.run)
     directory = os.path.dirname(path)
-    shell = ShellView(path, options.field, options.scale, tuple(options.size))
+    pictures = bool(options.render or options.png)
+    shell = ShellView(path, options.field, options.scale, tuple(options.size) if pictures else None, options.meridian)
     scale_s = time_scale_s(directory)
     if options.render:
         frames = [(float(time), png, title) for time, png, title in options.render]
@@ -240,15 +265,13 @@ def main(argv: list[str]) -> None:
     drawn = [(nearest(shell.times, wanted), wanted, png, title) for wanted, png, title in frames]
     shell.fit([time for time, *_ in drawn])
     for time, wanted, png, title in drawn:
-        label = time_label(time, wanted, scale_s, shell.modes)
-        shell.show(time, f"{label}: {title}" if shell.modes else f"{title}: {label}")
+        label = time_label(time, wanted, scale_s, shell.modes) if len(shell.times) > 1 else ""  # a static state: no time
+        shell.show(time, f"{label}: {title}" if shell.modes else f"{title}: {label}" if label else title)
         if png:
             shell.save(png)
             print(f"{png}: {title} at t = {time:.6g}, coloured by {shell.field}")
-    if not options.render and not options.png:  # the ParaView window: the series is there to play from this time
-        scene = simple.GetAnimationScene()
-        scene.UpdateAnimationUsingDataTimeSteps()
-        scene.AnimationTime = drawn[0][0]
+    if not pictures:  # the ParaView window, at this time: set by the time keeper, since setting the animation
+        simple.GetTimeKeeper().Time = drawn[0][0]  # scene's time from a --script start-up hangs ParaView 5.11
 
 
 def arguments() -> list[str]:
