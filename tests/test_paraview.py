@@ -59,7 +59,8 @@ def test_paraview_reads_a_collapse_series_and_the_run_draws_it(tmp_path):
     fields, the 7 snapshot times the run wrote (steps 0, 5, ..., 30 of history.csv, and the XML's own list), the
     curved P2 mesh, and the values: at release the displacement's magnitude spans the outer to the inner face's mean
     radial displacement (3.4 % apart; nodal values measured within 1.5e-3 of the means, asserted 5e-3). The run drew
-    the released and most compressed shell as two different PNGs and listed them among its files."""
+    the released and most compressed shell as two different PNGs and listed them among its files; the state at a
+    non-spherical flag is drawn as a third."""
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.end_periods=0.3", "output.snapshot_every=5",
                                         "output.fields=true"], REPO / "runs" / "collapse.toml")
     out = tmp_path / "out"
@@ -83,6 +84,10 @@ def test_paraview_reads_a_collapse_series_and_the_run_draws_it(tmp_path):
     assert (out / pictures[0]).read_bytes() != (out / pictures[1]).read_bytes()
     assert summary["warnings"] == []
     assert "pictures of the shell (ParaView)" in (out / "run.log").read_text()
+    flagged = renders.collapse_frames(0.49, {"flagged": True, "flag_time": 0.3})  # as a run whose flag tripped
+    assert [frame.time for frame in flagged] == [0.0, 0.49, 0.3]
+    assert renders.render(out, "fields.xdmf", flagged[2:], lambda note: None) == ["shell_non_spherical.png"]
+    assert_png(out / "shell_non_spherical.png")
 
 
 @needs_paraview
@@ -110,10 +115,10 @@ def test_paraview_reads_the_mode_shapes_and_the_run_draws_the_lowest(tmp_path):
 
 @needs_paraview
 @pytest.mark.fast
-def test_paraview_reads_the_open_shell(tmp_path):
+def test_paraview_reads_the_open_shell_and_the_run_draws_its_meridian(tmp_path):
     """runs/open_angle_equilibrated.toml, coarse (h = 0.1 R_I, 3 load steps): the final state's fields at 'time' 0,
     with the open shell's own stress components and rim rotation, on the curved P2 mesh of the quarter whose south
-    cap is cut at Theta = 2 pi/3: z from R_O cos(2 pi/3) = -0.51 R_I to R_O."""
+    cap is cut at Theta = 2 pi/3: z from R_O cos(2 pi/3) = -0.51 R_I to R_O. The run drew the deformed meridian."""
     summary = run_in_process(tmp_path, ["geometry.mesh_size=1e-7", "study.load_steps=3", "output.fields=true"],
                              REPO / "runs" / "open_angle_equilibrated.toml")
     out = tmp_path / "out"
@@ -125,6 +130,8 @@ def test_paraview_reads_the_open_shell(tmp_path):
     assert_p2_mesh(info, summary, out / "fields.h5")
     assert info["bounds"][4] == pytest.approx(1.02 * math.cos(2 * math.pi / 3), abs=1e-6)
     assert info["bounds"][5] == pytest.approx(1.02, abs=1e-6)
+    assert_png(out / "shell_meridian.png")
+    assert "shell_meridian.png" in summary["files"] and summary["warnings"] == []
 
 
 def test_without_paraview_a_run_notes_it_and_draws_nothing(tmp_path, monkeypatch):

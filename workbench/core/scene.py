@@ -189,8 +189,8 @@ ROWS_AFTER_STUDY: tuple[Field, ...] = (
     field("output.fields", bool, "", True, doc="write the solution fields"),
     field("output.plots", bool, "", True, doc="write the plots"),
     field("output.renders", bool, "", True,
-          doc="collapse, modes: draw pictures of the shell with ParaView (pvbatch) from the fields file, where ParaView "
-              "is installed (`shell_*.png`, `mode_*.png`); needs `output.fields`"),
+          doc="collapse, modes, open-angle: draw pictures of the shell with ParaView (pvbatch) from the fields file, where "
+              "ParaView is installed (`shell_*.png`, `mode_*.png`); needs `output.fields`"),
     field("output.snapshot_every", int, "1", 10, ge(0),
           doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
     field("output.checkpoint_every", int, "1", 0, ge(0),

@@ -1,4 +1,5 @@
-"""Pictures of the shell from ParaView: the run's XDMF drawn by workbench/paraview/show_shell.py under pvbatch.
+"""Pictures of the shell from ParaView: the run's XDMF drawn by workbench/paraview/show_shell.py under pvbatch
+(collapse, modes and open-angle studies).
 
 Rendering is an optional output (``output.renders``), queued by a study with ``RunOutput.defer`` after its
 field files, so it runs on rank 0 once summary.json holds the answer, and a failed render costs no result.
@@ -46,8 +47,9 @@ def pvbatch_command() -> list[str] | None:
     return [xvfb_run, "-a", pvbatch] if xvfb_run else [pvbatch, "--force-offscreen-rendering"]
 
 
-def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str], None]) -> list[str]:
-    """Draw ``frames`` of ``directory/xdmf`` in one pvbatch call; the PNG names written.
+def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str], None], view: tuple[str, ...] = ()) -> list[str]:
+    """Draw ``frames`` of ``directory/xdmf`` in one pvbatch call (``view``: show_shell.py's view options, such as
+    ``--meridian``); the PNG names written.
 
     ParaView absent: one note in the log and nothing. Raises RuntimeError if pvbatch fails or takes longer
     than TIMEOUT_S (the deferred-output runner notes it as a warning); no half-written PNG is left."""
@@ -57,7 +59,7 @@ def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str],
         return []
     if not (directory / xdmf).is_file():
         raise RuntimeError(f"{xdmf} is not in the run directory (the fields went elsewhere): nothing to draw")
-    argv = [*command, str(SHOW_SHELL), str(directory / xdmf)]
+    argv = [*command, str(SHOW_SHELL), str(directory / xdmf), *view]
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
     try:
@@ -91,6 +93,11 @@ def collapse_frames(compressed_time: float | None, growth: dict) -> list[Frame]:
     if growth.get("flagged"):
         frames.append(Frame(growth["flag_time"], "shell_non_spherical.png", "non-spherical flag"))
     return frames
+
+
+def meridian_frame() -> Frame:
+    """The open shell's deformed meridian (its final state, the one written)."""
+    return Frame(0.0, "shell_meridian.png", "open shell: the deformed meridian y = 0 at true scale, undeformed in grey")
 
 
 def mode_frames(modes: list[dict], count: int = MODES_DRAWN) -> list[Frame]:

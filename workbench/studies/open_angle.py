@@ -41,7 +41,7 @@ from workbench.fem import compat
 from workbench.fem.fields import FieldSnapshot
 from workbench.fem.open_shell_fields import COLUMNS, OpenShellFields
 from workbench.fem.problem import ShellProblem, build
-from workbench.post import plots
+from workbench.post import plots, renders
 from workbench.post.recorders import StepRecorder
 from workbench.references import open_linear, radial
 from workbench.solvers.continuation import Step
@@ -233,6 +233,9 @@ def defer_outputs(scene: Scene, model: Model, out: RunOutput, problem: ShellProb
         out.defer("meridian table", meridian, collective=True)
     if scene.output.fields:
         out.defer("fields", snapshot.write, collective=True)
+        if scene.output.renders:
+            out.defer("renders", lambda: renders.render(out.directory, "fields.xdmf", [renders.meridian_frame()], out.log,
+                                                        ("--meridian",)) if snapshot.writer.xdmf else [])
     if scene.output.plots:
         out.defer("plots", lambda: plots.open_angle_plots(out.directory, model, table["rows"], state))
 
