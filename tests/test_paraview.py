@@ -152,3 +152,19 @@ def test_a_failed_render_raises_and_leaves_no_picture(tmp_path):
     with pytest.raises(RuntimeError, match="pvbatch failed"):
         renders.render(tmp_path, "fields.xdmf", [renders.Frame(0.0, "shell.png", "released")], lambda note: None)
     assert sorted(path.name for path in tmp_path.iterdir()) == ["fields.xdmf"]
+
+
+@needs_paraview
+@pytest.mark.fast
+def test_a_render_past_its_time_is_stopped_with_its_x_server(tmp_path, monkeypatch):
+    """A pvbatch that hangs is killed at the timeout with its whole session (xvfb-run and its X server too), and
+    the run is told so: a hung ParaView must not hold a finished run, nor leave processes behind."""
+    script = tmp_path / "hangs.py"
+    script.write_text("import time\ntime.sleep(120)\n")
+    monkeypatch.setattr(renders, "SHOW_SHELL", script)
+    monkeypatch.setattr(renders, "TIMEOUT_S", 3.0)
+    (tmp_path / "fields.xdmf").write_text("<Xdmf/>\n")
+    with pytest.raises(RuntimeError, match="longer than 3 s"):
+        renders.render(tmp_path, "fields.xdmf", [renders.Frame(0.0, "shell.png", "released")], lambda note: None)
+    left = run_process(["pgrep", "-f", str(script)], timeout=10)
+    assert left.stdout == ""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,17 +63,20 @@ def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str],
     argv = [*command, str(SHOW_SHELL), str(directory / xdmf), *view]
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        result = subprocess.run(argv, capture_output=True, text=True, timeout=TIMEOUT_S, start_new_session=True)
+        _, stderr = process.communicate(timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)  # xvfb-run, its X server and pvbatch: the whole session
+        process.communicate()
         _remove_partial(directory, frames)
         raise RuntimeError(f"pvbatch took longer than {TIMEOUT_S:.0f} s") from None
-    if result.returncode != 0:
+    if process.returncode != 0:
         _remove_partial(directory, frames)
-        tail = (result.stderr.strip().splitlines() or ["no message"])[-1]
-        if "No module named 'paraview'" in result.stderr:
+        tail = (stderr.strip().splitlines() or ["no message"])[-1]
+        if "No module named 'paraview'" in stderr:
             tail += f" (ParaView's Python modules are missing; {INSTALL})"
-        raise RuntimeError(f"pvbatch failed (exit status {result.returncode}): {tail}")
+        raise RuntimeError(f"pvbatch failed (exit status {process.returncode}): {tail}")
     written = [frame.png for frame in frames if (directory / frame.png).is_file()]
     log(f"pictures of the shell (ParaView): {', '.join(written)}")
     return written
