@@ -134,6 +134,7 @@ def test_paraview_reads_the_open_shell_and_the_run_draws_its_meridian(tmp_path):
     assert "shell_meridian.png" in summary["files"] and summary["warnings"] == []
 
 
+@pytest.mark.fast
 def test_without_paraview_a_run_notes_it_and_draws_nothing(tmp_path, monkeypatch):
     """Where pvbatch is absent the renders are skipped with one note in the run log, not an error."""
     monkeypatch.setattr(renders.shutil, "which", lambda name: None)
