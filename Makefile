@@ -10,7 +10,7 @@ DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
         python3-slepc4py-real python3-mpi4py python3-h5py python3-matplotlib \
         python3-scipy python3-pytest python3-hypothesis python3-tomli-w python3-jsonschema python3-venv python3-pip \
         libopenblas0-pthread openmpi-bin
-VIZ_DEBS := paraview python3-paraview xvfb xauth
+VIZ_DEBS := paraview python3-paraview python3-imageio xvfb xauth
 SCENE ?= runs/collapse.toml
 PYTEST_ARGS ?=
 

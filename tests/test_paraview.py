@@ -7,7 +7,6 @@ import csv
 import json
 import math
 import shutil
-import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import h5py
@@ -29,12 +28,6 @@ def paraview_reads(path: Path) -> dict:
     result = run_process([PVBATCH, str(INSPECT), str(path)], timeout=120)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout)
-
-
-def xml_times(path: Path) -> list[float]:
-    """The times of the first time series in the XDMF's XML (the file's own list, read without ParaView)."""
-    series = next(grid for grid in ElementTree.parse(path).getroot().iter("Grid") if grid.get("CollectionType") == "Temporal")
-    return [float(grid.find("Time").get("Value")) for grid in series.findall("Grid")]
 
 
 def assert_p2_mesh(info: dict, summary: dict, h5: Path) -> None:
@@ -70,7 +63,7 @@ def test_paraview_reads_a_collapse_series_and_the_run_draws_it(tmp_path):
     written = [float(row["time"]) for row in rows if int(row["step"]) % 5 == 0]
     assert summary["results"]["steps"] == 30 and info["time_steps"] == len(written) == 7
     assert info["times"] == pytest.approx(written, rel=1e-9, abs=1e-12)
-    assert info["times"] == pytest.approx(xml_times(out / "fields.xdmf"), rel=1e-12, abs=1e-15)
+    assert info["times"] == pytest.approx(renders.written_times(out / "fields.xdmf"), rel=1e-12, abs=1e-15)
     assert_p2_mesh(info, summary, out / "fields.h5")
     assert info["bounds"] == pytest.approx([0, 1.02] * 3, abs=1e-6)  # the undeformed octant, in R_I
     low, high = info["point_array_ranges"]["displacement_over_RI"]
@@ -103,7 +96,7 @@ def test_paraview_reads_the_mode_shapes_and_the_run_draws_the_lowest(tmp_path):
     assert info["point_arrays"] == {"mode_shape": 3}
     modes = summary["results"]["modes"]
     assert info["time_steps"] == len(modes) == 6
-    assert info["times"] == [float(mode["index"]) for mode in modes] == xml_times(out / "modes.xdmf")
+    assert info["times"] == [float(mode["index"]) for mode in modes] == renders.written_times(out / "modes.xdmf")
     assert_p2_mesh(info, summary, out / "modes.h5")
     peak = info["point_array_ranges"]["mode_shape"][1]
     assert 1 - 1e-6 <= peak <= math.sqrt(3) + 1e-6
@@ -126,7 +119,7 @@ def test_paraview_reads_the_open_shell_and_the_run_draws_its_meridian(tmp_path):
     expected = {**FIELD_ARRAYS, "theta_minus_Theta": 1,
                 **{f"cauchy_{part}_over_mu": 1 for part in ("rr", "thth", "phph", "rth")}}
     assert info["point_arrays"] == expected
-    assert info["times"] == [0.0] == xml_times(out / "fields.xdmf")
+    assert info["times"] == [0.0] == renders.written_times(out / "fields.xdmf")
     assert_p2_mesh(info, summary, out / "fields.h5")
     assert info["bounds"][4] == pytest.approx(1.02 * math.cos(2 * math.pi / 3), abs=1e-6)
     assert info["bounds"][5] == pytest.approx(1.02, abs=1e-6)
@@ -169,3 +162,22 @@ def test_a_render_past_its_time_is_stopped_with_its_x_server(tmp_path, monkeypat
         renders.render(tmp_path, "fields.xdmf", [renders.Frame(0.0, "shell.png", "released")], lambda note: None)
     left = run_process(["pgrep", "-f", str(script)], timeout=10)
     assert left.stdout == ""
+
+
+@needs_paraview
+@pytest.mark.fast
+def test_the_collapse_animation_has_a_frame_for_every_snapshot(tmp_path):
+    """With output.animation, the coarse collapse (30 steps, fields every 10) joins its 4 snapshots into
+    collapse.gif: a GIF of 4 frames of one size, listed among the run's files, and no frame file is left behind."""
+    imageio = renders._imageio()
+    if imageio is None:
+        pytest.skip("imageio is not installed")
+    summary = run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.end_periods=0.3", "output.snapshot_every=10",
+                                        "output.fields=true", "output.animation=true"], REPO / "runs" / "collapse.toml")
+    out = tmp_path / "out"
+    assert len(renders.written_times(out / "fields.xdmf")) == 4
+    assert (out / "collapse.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    frames = imageio.mimread(out / "collapse.gif")
+    assert len(frames) == 4 and len({frame.shape for frame in frames}) == 1
+    assert "collapse.gif" in summary["files"]
+    assert not [path.name for path in out.iterdir() if path.name.startswith(".") and path.suffix in (".png", ".gif")]

@@ -191,6 +191,9 @@ ROWS_AFTER_STUDY: tuple[Field, ...] = (
     field("output.renders", bool, "", True,
           doc="collapse, modes, open-angle: draw pictures of the shell with ParaView (pvbatch) from the fields file, where "
               "ParaView is installed (`shell_*.png`, `mode_*.png`); needs `output.fields`"),
+    field("output.animation", bool, "", False,
+          doc="collapse: also join every fields snapshot into `collapse.gif` (ParaView and imageio; about 0.3 s a "
+              "snapshot, so off by default); needs `output.renders`"),
     field("output.snapshot_every", int, "1", 10, ge(0),
           doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
     field("output.checkpoint_every", int, "1", 0, ge(0),

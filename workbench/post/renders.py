@@ -17,6 +17,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
+from xml.etree import ElementTree
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "paraview"
 SHOW_SHELL = SCRIPTS / "show_shell.py"
@@ -24,6 +25,8 @@ SHOW_SHELL = SCRIPTS / "show_shell.py"
 TIMEOUT_S = 300.0
 #: The lowest modes drawn (rigid modes left out).
 MODES_DRAWN = 4
+#: Seconds each snapshot is shown in an animation.
+FRAME_SECONDS = 0.25
 #: What a machine without ParaView needs, for the note.
 INSTALL = "Debian: apt-get install paraview python3-paraview xvfb xauth"
 
@@ -78,8 +81,61 @@ def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str],
             tail += f" (ParaView's Python modules are missing; {INSTALL})"
         raise RuntimeError(f"pvbatch failed (exit status {process.returncode}): {tail}")
     written = [frame.png for frame in frames if (directory / frame.png).is_file()]
-    log(f"pictures of the shell (ParaView): {', '.join(written)}")
+    shown = [name for name in written if not name.startswith(".")]
+    if shown:
+        log(f"pictures of the shell (ParaView): {', '.join(shown)}")
     return written
+
+
+def written_times(path: Path) -> list[float]:
+    """The snapshot times of a DOLFINx XDMF time series (those of its first temporal collection)."""
+    series = next(grid for grid in ElementTree.parse(path).iter("Grid") if grid.get("CollectionType") == "Temporal")
+    return [float(grid.find("Time").get("Value")) for grid in series.findall("Grid")]
+
+
+def animation_frames(directory: Path, xdmf: str, gif: str) -> list[Frame]:
+    """One hidden frame for each written snapshot of ``directory/xdmf``, to be joined into ``gif``."""
+    return [Frame(t, f".{gif}.frame{k:04d}.png", f"t = {t:.4g} gamma")
+            for k, t in enumerate(written_times(directory / xdmf))]
+
+
+def write_animation(directory: Path, gif: str, frames: list[Frame], log: Callable[[str], None]) -> list[str]:
+    """Join the rendered ``frames`` into ``directory/gif`` (imageio, FRAME_SECONDS each, looping), written
+    atomically; the frame files are removed. Without imageio: one note, and no animation."""
+    paths = [directory / frame.png for frame in frames]
+    try:
+        imageio = _imageio()
+        if imageio is None:
+            log("note: no animation: imageio is not installed (Debian: apt-get install python3-imageio)")
+            return []
+        images = [imageio.imread(path) for path in paths if path.is_file()]
+        if not images:
+            return []
+        tmp = directory / f".{gif}.tmp{os.getpid()}.gif"
+        imageio.mimsave(tmp, images, format="GIF", duration=FRAME_SECONDS, loop=0)
+        tmp.replace(directory / gif)
+    finally:
+        remove_frames(directory, frames)
+    log(f"animation of the run (ParaView, {len(images)} frames): {gif}")
+    return [gif]
+
+
+def remove_frames(directory: Path, frames: list[Frame]) -> None:
+    """Delete the files of ``frames`` (an animation's, once joined or after a failure)."""
+    for frame in frames:
+        (directory / frame.png).unlink(missing_ok=True)
+
+
+def _imageio():
+    """imageio's reading and writing functions, or None where it is not installed."""
+    try:
+        import imageio.v2 as imageio
+    except ImportError:
+        try:
+            import imageio  # before 2.16 (Debian bookworm's 2.4) there is no v2 module
+        except ImportError:
+            return None
+    return imageio
 
 
 def _remove_partial(directory: Path, frames: list[Frame]) -> None:

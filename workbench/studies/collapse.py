@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -48,6 +49,8 @@ METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displace
 #: The 1D reference runs at most this many linear periods (its metrics are read in the first 1.5; an explicit
 #: step below the thickness modes costs about 1 s a period).
 REFERENCE_PERIODS = 3
+#: The animation of the run's snapshots (with ParaView and imageio).
+ANIMATION = "collapse.gif"
 
 
 def validate(scene: Scene) -> None:
@@ -229,10 +232,23 @@ def run(scene: Scene, out: RunOutput) -> dict:
                                                         radial.linear_inflation(p_hat, ratio, nu)))
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
     if writer is not None and writer.xdmf and scene.output.renders:
-        out.defer("renders", lambda: renders.render(out.directory, "fields.xdmf",
-                                                    renders.collapse_frames(recorder.compressed_time, growth), log))
+        out.defer("renders", lambda: collapse_pictures(out.directory, recorder.compressed_time, growth,
+                                                       scene.output.animation, log))
     problem.timings.add_phase("post_processing", time.perf_counter() - post_start)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
+
+
+def collapse_pictures(directory: Path, compressed_time: float | None, growth: dict, animation: bool, log) -> list[str]:
+    """The shell at release, most compressed and flagged, and with ``animation`` every snapshot joined into
+    ANIMATION, drawn by ParaView in one call; the file names written."""
+    stills = renders.collapse_frames(compressed_time, growth)
+    movie = renders.animation_frames(directory, "fields.xdmf", ANIMATION) if animation else []
+    try:
+        written = renders.render(directory, "fields.xdmf", stills + movie, log)
+        shown = [name for name in written if not name.startswith(".")]
+        return shown + (renders.write_animation(directory, ANIMATION, movie, log) if movie else [])
+    finally:
+        renders.remove_frames(directory, movie)
 
 
 def bubble_comparison(scene: Scene, model: Model, bubble, root: complex, results: dict, linear: dict, t: np.ndarray,
