@@ -18,7 +18,7 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-.PHONY: setup setup-viz debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs verification clean
+.PHONY: setup setup-viz debs run lint test test-full test-hard bench bench-baseline docs accuracy-docs verification pictures clean
 
 setup: debs $(VENV)/.installed
 
@@ -91,6 +91,11 @@ docs: setup
 # docs/verification.md from their entries and the committed accuracy ladders (docs/accuracy/*.json).
 verification: setup
 	$(PY) -m workbench.core.verification_report --run
+
+# The README's picture, docs/images/headline.png, from a fresh headline run (needs make setup-viz).
+pictures: setup-viz
+	$(VENV)/bin/workbench run runs/collapse.toml --out results/pictures --quiet
+	$(PY) -m workbench.post.front_picture results/pictures docs/images/headline.png
 
 clean:
 	rm -rf $(VENV) results *.egg-info

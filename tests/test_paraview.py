@@ -181,3 +181,24 @@ def test_the_collapse_animation_has_a_frame_for_every_snapshot(tmp_path):
     assert len(frames) == 4 and len({frame.shape for frame in frames}) == 1
     assert "collapse.gif" in summary["files"]
     assert not [path.name for path in out.iterdir() if path.name.startswith(".") and path.suffix in (".png", ".gif")]
+
+
+@needs_paraview
+@pytest.mark.fast
+def test_the_front_picture_is_drawn_from_a_collapse_run(tmp_path):
+    """make pictures draws the README's picture from a collapse run: the coarse collapse (30 steps, fields every 10)
+    gives a PNG of the three panels (wider than tall), and a run that is not a collapse is refused by name."""
+    from workbench.post.front_picture import front_picture
+
+    run_in_process(tmp_path, ["geometry.mesh_size=1.5e-7", "study.end_periods=0.3", "output.snapshot_every=10",
+                              "output.fields=true", "output.renders=false"], REPO / "runs" / "collapse.toml")
+    png = front_picture(tmp_path / "out", tmp_path / "front.png")
+    assert_png(png)
+    import matplotlib.pyplot as plt
+
+    height, width = plt.imread(png).shape[:2]
+    assert width > 2 * height
+    summary = tmp_path / "out" / "summary.json"
+    summary.write_text(summary.read_text().replace('"study": "collapse"', '"study": "modes"'))
+    with pytest.raises(ValueError, match="not a converged collapse run"):
+        front_picture(tmp_path / "out", tmp_path / "again.png")

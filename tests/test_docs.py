@@ -1,0 +1,81 @@
+"""The documentation a user reads first stays true: the README's shape, links that resolve, scene examples
+that load, and generated pages that are current."""
+
+from __future__ import annotations
+
+import re
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from workbench.core.scene_format import scene_from_dict
+
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+#: Pages people write (generated pages and their data are checked by their own tests).
+WRITTEN = [README, REPO / "CHANGELOG.md", REPO / "docs" / "README.md", REPO / "docs" / "guide.md", REPO / "docs" / "thesis_notes.md",
+           *sorted((REPO / "docs" / "studies").glob("*.md"))]
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
+
+
+def fenced_blocks(path: Path, language: str | None = None) -> list[str]:
+    return [body for lang, body in FENCE.findall(path.read_text()) if language is None or lang == language]
+
+
+@pytest.mark.fast
+def test_readme_is_a_front_page():
+    """The README is a front page, not a notebook: at most ~200 lines, its first code block the two set-up
+    commands, and a picture of the shell in its first screen that exists in the repository."""
+    lines = README.read_text().splitlines()
+    assert len(lines) <= 200, f"README.md has {len(lines)} lines; move detail to docs/"
+    first = fenced_blocks(README)[0]
+    assert "make run" in first and "make test" in first, first
+    image = next(line for line in lines[:40] if line.startswith("!["))
+    target = REPO / LINK.search(image).group(1)
+    assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", target
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", WRITTEN, ids=lambda p: str(p.relative_to(REPO)))
+def test_links_resolve(page: Path):
+    """Every relative link in a written page names a file or folder that exists, so a moved page is caught."""
+    broken = [target for target in LINK.findall(page.read_text())
+              if "://" not in target and not (page.parent / target).exists()]
+    assert not broken, f"{page.relative_to(REPO)}: broken links {broken}"
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", [README, REPO / "docs" / "guide.md"], ids=lambda p: p.name)
+def test_scene_examples_load(page: Path):
+    """The TOML examples a user copies are valid scenes (the workbench's own loader, every rule of it)."""
+    blocks = fenced_blocks(page, "toml")
+    scenes = [block for block in blocks if "[study]" in block]
+    assert scenes, f"{page.name} shows no scene"
+    for block in scenes:
+        scene_from_dict(tomllib.loads(block), source=page.name)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", WRITTEN, ids=lambda p: str(p.relative_to(REPO)))
+def test_written_pages_speak_of_the_workbench_only(page: Path):
+    """The written pages are for users: no measurement diary (load averages) and no words about how the work
+    was organised."""
+    text = page.read_text().lower()
+    found = [word for word in ("load average", "issue #", "session", "helper") if word in text]
+    assert not found, f"{page.relative_to(REPO)} mentions {found}"
+
+
+@pytest.mark.fast
+def test_the_benchmarks_index_is_current():
+    """docs/benchmarks/README.md lists every benchmark page with its command; every benchmark run rewrites
+    it, so a page added or regenerated without it is caught here."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import _harness
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    index = REPO / "docs" / "benchmarks" / "README.md"
+    assert index.read_text() == _harness.index_markdown(index.parent), "rerun a benchmark or make docs"
