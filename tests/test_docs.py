@@ -3,6 +3,7 @@ that load, and generated pages that are current."""
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 import tomllib
@@ -79,3 +80,17 @@ def test_the_benchmarks_index_is_current():
         sys.path.remove(str(REPO / "benchmarks"))
     index = REPO / "docs" / "benchmarks" / "README.md"
     assert index.read_text() == _harness.index_markdown(index.parent), "rerun a benchmark or make docs"
+
+
+@pytest.mark.fast
+def test_the_accuracy_page_is_the_render_of_its_ladders():
+    """docs/accuracy/README.md's generated region is exactly what `make accuracy-docs` renders from the committed
+    ladders (docs/accuracy/<study>.json, in the order the command runs them), so a ladder re-run without its page,
+    or a page edited by hand, is caught."""
+    from workbench.core import accuracy
+
+    docs = REPO / "docs" / "accuracy"
+    studies = [json.loads((docs / f"{name}.json").read_text()) for name in ("inflation", "collapse", "modes")]
+    region = accuracy.readme_region(studies, {s["study"]: f"{s['study']}.png" for s in studies})
+    text = (docs / "README.md").read_text()
+    assert text.split(accuracy.BEGIN)[1].split(accuracy.END)[0] == "\n" + region, "run make accuracy-docs"
