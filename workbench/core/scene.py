@@ -197,7 +197,7 @@ ROWS_AFTER_STUDY: tuple[Field, ...] = (
     field("output.snapshot_every", int, "1", 10, ge(0),
           doc="collapse, rupture: write the fields every this many steps (`0`: only the first and last)"),
     field("output.checkpoint_every", int, "1", 0, ge(0),
-          doc="collapse: write a restart checkpoint every this many time steps (`0`: none); SIGTERM then checkpoints and "
+          doc="collapse, rupture: write a restart checkpoint every this many time steps (`0`: none); SIGTERM then checkpoints and "
               "stops, and `workbench run --resume` continues"),
     field("ambient.pressure", float, "Pa", REQUIRED, ge(0), doc="ambient pressure P_0"),
     field("gas.polytropic_index", float, "1", REQUIRED, gt(0),
