@@ -17,7 +17,7 @@ REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 #: Pages people write (generated pages and their data are checked by their own tests).
 WRITTEN = [README, REPO / "CHANGELOG.md", REPO / "docs" / "README.md", REPO / "docs" / "guide.md", REPO / "docs" / "thesis_notes.md",
-           *sorted((REPO / "docs" / "studies").glob("*.md"))]
+           REPO / "tutorials" / "README.md", *sorted((REPO / "docs" / "studies").glob("*.md"))]
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
