@@ -94,3 +94,16 @@ def test_the_accuracy_page_is_the_render_of_its_ladders():
     region = accuracy.readme_region(studies, {s["study"]: f"{s['study']}.png" for s in studies})
     text = (docs / "README.md").read_text()
     assert text.split(accuracy.BEGIN)[1].split(accuracy.END)[0] == "\n" + region, "run make accuracy-docs"
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", WRITTEN, ids=lambda p: str(p.relative_to(REPO)))
+def test_tables_named_in_the_docs_exist(page: Path):
+    """Every `[table]` a page names is one a scene or sweep file may have, so a renamed or misremembered table
+    (a `[viscosity]` for `[shell_viscosity]`) is caught."""
+    from workbench.core.scene_format import schema
+    from workbench.core.sweep import SWEEP_TABLES
+
+    known = {row.key.split(".")[0] for row in schema().fields} | set(SWEEP_TABLES) | {"sweep.bases", "plot.series"}
+    named = set(re.findall(r"`\[\[?([a-z_.]+)\]\]?`", page.read_text()))
+    assert named <= known, f"{page.relative_to(REPO)} names unknown tables {sorted(named - known)}"
