@@ -107,3 +107,16 @@ def test_tables_named_in_the_docs_exist(page: Path):
     known = {row.key.split(".")[0] for row in schema().fields} | set(SWEEP_TABLES) | {"sweep.bases", "plot.series"}
     named = set(re.findall(r"`\[\[?([a-z_.]+)\]\]?`", page.read_text()))
     assert named <= known, f"{page.relative_to(REPO)} names unknown tables {sorted(named - known)}"
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", WRITTEN, ids=lambda p: str(p.relative_to(REPO)))
+def test_scene_keys_named_in_the_docs_exist(page: Path):
+    """Every dotted scene key a page names (`study.rho_inf`, `output.renders = false`) is a key of the schema."""
+    from workbench.core.scene_format import schema
+
+    keys = {row.key for row in schema().fields}
+    sections = {key.split(".")[0] for key in keys}
+    named = {token for token in re.findall(r"`([a-z_]+\.[a-z_0-9]+)(?:\s*=[^`]*)?`", page.read_text())
+             if token.split(".")[0] in sections}
+    assert named <= keys, f"{page.relative_to(REPO)} names unknown keys {sorted(named - keys)}"
