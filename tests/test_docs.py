@@ -120,3 +120,15 @@ def test_scene_keys_named_in_the_docs_exist(page: Path):
     named = {token for token in re.findall(r"`([a-z_]+\.[a-z_0-9]+)(?:\s*=[^`]*)?`", page.read_text())
              if token.split(".")[0] in sections}
     assert named <= keys, f"{page.relative_to(REPO)} names unknown keys {sorted(named - keys)}"
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("page", [*WRITTEN, REPO / "docs" / "hard_cases.md"], ids=lambda p: str(p.relative_to(REPO)))
+def test_tests_named_in_the_docs_exist(page: Path):
+    """Every test a page names as the command that reproduces a number (`pytest tests/x.py::test_y`) exists, so a
+    renamed test cannot leave a page pointing nowhere."""
+    text = page.read_text()
+    missing = [f"{path}::{name}" for path, name in re.findall(r"(tests/test_\w+\.py)::(test_\w+)", text)
+               if not re.search(rf"^def {name}\(", (REPO / path).read_text(), re.M)]
+    missing += [path for path in re.findall(r"(tests/\w+\.py)", text) if not (REPO / path).is_file()]
+    assert not missing, f"{page.relative_to(REPO)} names missing tests {missing}"
