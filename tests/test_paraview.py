@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import pytest
 
-from conftest import REPO, assert_png, run_in_process, run_process
+from conftest import REPO, assert_png, command, run_in_process, run_process
 from workbench.post import renders
 
 PVBATCH = shutil.which("pvbatch")
@@ -202,3 +202,30 @@ def test_the_front_picture_is_drawn_from_a_collapse_run(tmp_path):
     summary.write_text(summary.read_text().replace('"study": "collapse"', '"study": "modes"'))
     with pytest.raises(ValueError, match="not a converged collapse run"):
         front_picture(tmp_path / "out", tmp_path / "again.png")
+
+
+@needs_paraview
+@pytest.mark.fast
+@pytest.mark.mpi
+def test_a_run_under_mpirun_draws_its_pictures(tmp_path):
+    """Under mpirun -n 2 the modes run (coarse) draws its four mode pictures from rank 0: pvbatch is an MPI program
+    too, and started with the job's Open MPI variables it aborted in MPI_Init, so renders.py leaves them out."""
+    out = tmp_path / "out"
+    result = command(["run", str(REPO / "runs" / "modes.toml"), "--out", str(out), "--set", "geometry.mesh_size=1.5e-7"],
+                     ranks=2, timeout=300)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ranks"] == 2 and not summary["warnings"]
+    for index in range(renders.MODES_DRAWN):
+        assert f"mode_{index}.png" in summary["files"]
+        assert_png(out / f"mode_{index}.png")
+
+
+@pytest.mark.fast
+def test_the_mpi_job_variables_are_left_out_of_pvbatchs_environment():
+    """The variables a launcher gives a rank go; the rest, and Open MPI's permission to run as root, stay."""
+    kept = renders.outside_mpi_job({"OMPI_COMM_WORLD_RANK": "0", "PMIX_RANK": "0", "OMPI_MCA_ess_base_jobid": "1",
+                                    "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+                                    "DISPLAY": ":99", "PATH": "/usr/bin"})
+    assert kept == {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "DISPLAY": ":99",
+                    "PATH": "/usr/bin"}

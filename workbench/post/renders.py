@@ -16,7 +16,7 @@ import signal
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 from xml.etree import ElementTree
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "paraview"
@@ -25,6 +25,8 @@ SHOW_SHELL = SCRIPTS / "show_shell.py"
 TIMEOUT_S = 300.0
 #: The lowest modes drawn (rigid modes left out).
 MODES_DRAWN = 4
+#: Prefixes of the environment variables an MPI launcher gives its ranks (left out of pvbatch's environment).
+MPI_JOB_PREFIXES = ("OMPI_", "PMIX_", "OPAL_", "PRTE_", "ORTE_", "PMI_")
 #: Seconds each snapshot is shown in an animation.
 FRAME_SECONDS = 0.25
 #: What a machine without ParaView needs, for the note.
@@ -66,7 +68,8 @@ def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str],
     argv = [*command, str(SHOW_SHELL), str(directory / xdmf), *view]
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
-    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               env=outside_mpi_job(os.environ))
     try:
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -136,6 +139,14 @@ def _imageio():
         except ImportError:
             return None
     return imageio
+
+
+def outside_mpi_job(environment: Mapping[str, str]) -> dict[str, str]:
+    """``environment`` without the variables by which an MPI launcher (Open MPI, PMIx) tells its ranks which job
+    they belong to: pvbatch is an MPI program too, and started from a rank of a ``mpirun`` job with them it
+    aborts in MPI_Init. Open MPI's permission to run as root is kept."""
+    return {name: value for name, value in environment.items()
+            if not name.startswith(MPI_JOB_PREFIXES) or name.startswith("OMPI_ALLOW_RUN_AS_ROOT")}
 
 
 def _remove_partial(directory: Path, frames: list[Frame]) -> None:
