@@ -104,21 +104,17 @@ def animation_frames(directory: Path, xdmf: str, gif: str) -> list[Frame]:
 
 def write_animation(directory: Path, gif: str, frames: list[Frame], log: Callable[[str], None]) -> list[str]:
     """Join the rendered ``frames`` into ``directory/gif`` (imageio, FRAME_SECONDS each, looping), written
-    atomically; the frame files are removed. Without imageio: one note, and no animation."""
-    paths = [directory / frame.png for frame in frames]
-    try:
-        imageio = _imageio()
-        if imageio is None:
-            log("note: no animation: imageio is not installed (Debian: apt-get install python3-imageio)")
-            return []
-        images = [imageio.imread(path) for path in paths if path.is_file()]
-        if not images:
-            return []
-        tmp = directory / f".{gif}.tmp{os.getpid()}.gif"
-        imageio.mimsave(tmp, images, format="GIF", duration=FRAME_SECONDS, loop=0)
-        tmp.replace(directory / gif)
-    finally:
-        remove_frames(directory, frames)
+    atomically; the caller removes the frame files (remove_frames). Without imageio: one note, and no animation."""
+    imageio = _imageio()
+    if imageio is None:
+        log("note: no animation: imageio is not installed (Debian: apt-get install python3-imageio)")
+        return []
+    images = [imageio.imread(path) for path in (directory / frame.png for frame in frames) if path.is_file()]
+    if not images:
+        return []
+    tmp = directory / f".{gif}.tmp{os.getpid()}.gif"
+    imageio.mimsave(tmp, images, format="GIF", duration=FRAME_SECONDS, loop=0)
+    tmp.replace(directory / gif)
     log(f"animation of the run (ParaView, {len(images)} frames): {gif}")
     return [gif]
 
