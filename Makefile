@@ -12,6 +12,9 @@ DEBS := python3-dolfinx-real python3-gmsh python3-petsc4py-real \
         libopenblas0-pthread openmpi-bin
 VIZ_DEBS := paraview python3-paraview python3-imageio xvfb xauth
 SCENE ?= runs/collapse.toml
+# MPI ranks of `make run`: the machine's cores, at most 4 (the shipped scenes are 10-20 thousand DOFs; more
+# ranks than that add communication, not speed). RANKS=1 runs serially; the answers are the same.
+RANKS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ $$n -gt 4 ] && n=4; echo $$n)
 PYTEST_ARGS ?=
 
 export OMPI_ALLOW_RUN_AS_ROOT := 1
@@ -49,7 +52,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 run: setup
-	$(VENV)/bin/workbench run $(SCENE)
+	mpirun -n $(RANKS) $(VENV)/bin/workbench run $(SCENE)
 
 # ruff (pinned in pyproject.toml's test extras, configured in its [tool.ruff]) over the whole tree.
 lint: setup
