@@ -78,16 +78,18 @@ def real_harmonic(n: int, m: int, points: np.ndarray) -> np.ndarray:
     return y.real
 
 
-def real_harmonics(points: np.ndarray, max_degree: int = MAX_DEGREE) -> tuple[np.ndarray, np.ndarray]:
+def real_harmonics(points: np.ndarray, max_degree: int = MAX_DEGREE,
+                   with_gradients: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Every real_harmonic Y_nm, n <= max_degree, at the directions of ``points`` (N x 3) and its surface gradient on
-    the unit sphere: arrays N x K and 3 x N x K, column n^2 + n + m (K = (max_degree + 1)^2). Orthonormal on the unit
-    sphere: sqrt(2) Re Y_n^m for m > 0, sqrt(2) Im Y_n^|m| for m < 0, Y_n^m without the Condon-Shortley phase."""
+    the unit sphere: arrays N x K and 3 x N x K, column n^2 + n + m (K = (max_degree + 1)^2); None for the gradients
+    without ``with_gradients``. Orthonormal on the unit sphere: sqrt(2) Re Y_n^m for m > 0, sqrt(2) Im Y_n^|m| for
+    m < 0, Y_n^m without the Condon-Shortley phase."""
     unit = _unit(points)
     x, y, z = unit.T
     w = x + 1j * y
     count = (max_degree + 1) ** 2
     values = np.empty((len(unit), count))
-    gradients = np.empty((3, len(unit), count))
+    gradients = np.empty((3, len(unit), count)) if with_gradients else None
     lower = np.zeros_like(w)  # w^(m-1)
     power = np.ones_like(w)  # w^m
     for m in range(max_degree + 1):
@@ -100,10 +102,14 @@ def real_harmonics(points: np.ndarray, max_degree: int = MAX_DEGREE) -> tuple[np
             for signed, part in parts:
                 column = n * n + n + signed
                 values[:, column] = scale * q[k] * part(power)
+                if gradients is None:
+                    continue
                 gradients[0, :, column] = scale * q[k] * part(dx)
                 gradients[1, :, column] = scale * q[k] * part(1j * dx)
                 gradients[2, :, column] = scale * dq[k] * part(dz)
         lower, power = power, power * w
+    if gradients is None:
+        return values, None
     radial = np.einsum("in,inj->nj", unit.T, gradients)
     gradients -= unit.T[:, :, None] * radial[None]
     return values, gradients

@@ -27,12 +27,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 from petsc4py import PETSc
 
 from workbench.fem import compat
 from workbench.fem.discretisation import Discretisation
 from workbench.fem.modal import modal_forms
-from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmonic
+from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmonics
 from workbench.solvers.eigen import count_below, solve_eigenproblem
 
 MAX_DEGREE = 16
@@ -68,13 +69,10 @@ class InnerFaceHarmonics:
         if self.comm.rank == 0:
             self._points = np.concatenate(points)
             sphere = mirror_octant(self._points, self._points)[0] if self.octant else self._points
-            columns, degrees = [], []
-            for n in range(max_degree + 1):
-                for m in range(-n, n + 1):
-                    columns.append(real_harmonic(n, m, sphere))
-                    degrees.append(n)
-            self._solver = np.linalg.pinv(np.column_stack(columns))
-            self._degrees = np.array(degrees)
+            harmonics, _ = real_harmonics(sphere, max_degree, with_gradients=False)
+            # least squares by the normal equations: the harmonics are near-orthogonal on the face's nodes
+            self._solver = scipy.linalg.cho_solve(scipy.linalg.cho_factor(harmonics.T @ harmonics), harmonics.T)
+            self._degrees = np.repeat(np.arange(max_degree + 1), 2 * np.arange(max_degree + 1) + 1)
 
     def amplitudes(self) -> np.ndarray:
         """A_n, n = 0..max_degree (units of R_I), the same array on every rank."""
