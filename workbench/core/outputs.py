@@ -26,6 +26,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import h5py
 import numpy as np
@@ -163,6 +164,25 @@ class DeferredOutput:
     collective: bool = False
 
 
+class Background(Protocol):
+    """An optional output running in a child process: ``wait()`` returns its files (or raises), ``cancel()``
+    stops it and removes what it left."""
+
+    def wait(self) -> list[str]: ...
+
+    def cancel(self) -> None: ...
+
+
+@dataclass
+class BackgroundOutput:
+    """An optional output of ``RunOutput.start_background``: its start function and, once started, what runs."""
+
+    name: str
+    start: Callable[[], Background | None]
+    started: bool = False
+    running: Background | None = None
+
+
 class RunOutput:
     """The output directory of one run."""
 
@@ -176,6 +196,7 @@ class RunOutput:
             self.log(claim)
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
+        self._background: list[BackgroundOutput] = []  # of start_background, not collected yet
         self.warnings: list[str] = []  # what a run did otherwise than asked (summary.json's ``warnings``)
 
     def path(self, name: str) -> Path:
@@ -207,14 +228,47 @@ class RunOutput:
         """Queue an optional output; the runner writes it once summary.json holds the study's answer."""
         self._deferred.append(DeferredOutput(name, write, collective))
 
+    def start_background(self, name: str, start: Callable[[], Background | None]) -> None:
+        """An optional output that runs beside the rest of the run in a child process, on rank 0: started now
+        where the machine has a core no rank uses, else when the deferred outputs start (rank 0 alone works
+        then); write_deferred collects it after them. ``start()`` returns a Background, or None for nothing to
+        collect; if it raises, the output is noted as not written, as a failed deferred output is (rank 0 keeps
+        the warnings of summary.json)."""
+        if self.comm.rank != 0:
+            return
+        self._background.append(BackgroundOutput(name, start))
+        if (os.cpu_count() or 1) > self.comm.size:
+            self._start_background()
+
+    def _start_background(self) -> None:
+        """Start the background outputs not started yet."""
+        for output in self._background:
+            if output.started:
+                continue
+            output.started = True
+            try:
+                output.running = output.start()
+            except Exception as error:  # noqa: BLE001 - an optional output must never cost the answer
+                self.log.detail(traceback.format_exc().rstrip())
+                self.warn(f"{output.name} not written ({type(error).__name__}: {error}); the results in summary.json stand")
+
+    def cancel_background(self) -> None:
+        """Stop every background output still running (the study failed or was stopped: nothing will wait for it)."""
+        for output in self._background:
+            if output.running is not None:
+                output.running.cancel()
+        self._background.clear()
+
     def write_deferred(self) -> tuple[list[str], list[str]]:
-        """Write the queued outputs in order: (the files written, the run's warnings, with one for each writer that
-        failed).
+        """Write the queued outputs in order, then collect the background ones: (the files written, the run's
+        warnings, with one for each writer that failed).
 
         A failing writer is logged (with its traceback) and skipped, never fatal: the answer is already on
         disk. A collective writer's failure on any rank is reported on every rank (rank 0 writes the summary)."""
         files: list[str] = []
-        for output in self._deferred:
+        self._start_background()
+        waits = [DeferredOutput(output.name, output.running.wait) for output in self._background if output.running is not None]
+        for output in self._deferred + waits:
             failure = None
             if output.collective or self.comm.rank == 0:
                 try:
@@ -227,6 +281,7 @@ class RunOutput:
             if failure is not None:
                 self.warn(f"{output.name} not written ({failure}); the results in summary.json stand")
         self._deferred.clear()
+        self._background.clear()
         return files, list(self.warnings)
 
 

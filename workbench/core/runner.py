@@ -95,6 +95,7 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
             if not check["passed"]:
                 out.log(warning(check))
     except (StudyFailure, KeyboardInterrupt) as caught:
+        out.cancel_background()
         error = caught if isinstance(caught, StudyFailure) else _ctrl_c(caught, study, out.directory)
         collective = isinstance(caught, StudyFailure)
         summary.update({"converged": False, "failure": str(error)})
@@ -102,6 +103,9 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
             summary["interrupted"] = True
         out.log(f"error: {error}")
         status = error.exit_status if isinstance(error, Interrupted) else 1
+    except BaseException:
+        out.cancel_background()
+        raise
     out.flush_histories()
     summary["wall_time_s"] = _wall_time(start, comm, collective)
     if status == 0:
@@ -117,6 +121,7 @@ def _run(scene: Scene, study: Study, directory: Path, comm, quiet: bool, argv, r
         try:
             files, warnings = out.write_deferred()
         except KeyboardInterrupt as stop:
+            out.cancel_background()
             signum = stop.signum if isinstance(stop, _Stopped) else signal.SIGINT
             out.warn(f"the optional outputs (fields, plots) were not all written: interrupted by {SIGNAL_NAMES[signum]}; "
                      f"the results in summary.json stand")

@@ -2,7 +2,9 @@
 (collapse, modes and open-angle studies).
 
 Rendering is an optional output (``output.renders``), queued by a study with ``RunOutput.defer`` after its
-field files, so it runs on rank 0 once summary.json holds the answer, and a failed render costs no result.
+field files, so it runs on rank 0 once summary.json holds the answer, and a failed render costs no result. A
+study with work left after its last field file starts the call then (``RunOutput.start_background``), and
+pvbatch draws while the study finishes.
 Where ParaView is not installed the run log says so in one note and nothing is rendered. pvbatch draws
 through X: without a display it runs under xvfb-run, or, where that is missing too, with
 ``--force-offscreen-rendering`` (which works only in a ParaView built for EGL or OSMesa).
@@ -14,6 +16,7 @@ import os
 import shutil
 import signal
 import subprocess
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
@@ -54,40 +57,68 @@ def pvbatch_command() -> list[str] | None:
 
 
 def render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str], None], view: tuple[str, ...] = ()) -> list[str]:
-    """Draw ``frames`` of ``directory/xdmf`` in one pvbatch call (``view``: show_shell.py's view options, such as
-    ``--meridian``); the PNG names written.
+    """Draw ``frames`` of ``directory/xdmf`` in one pvbatch call and wait for it (``view``: show_shell.py's view
+    options, such as ``--meridian``); the PNG names written. See start_render for what can go wrong."""
+    rendering = start_render(directory, xdmf, frames, log, view)
+    return rendering.wait() if rendering is not None else []
 
-    ParaView absent: one note in the log and nothing. Raises RuntimeError if pvbatch fails or takes longer
-    than TIMEOUT_S (the deferred-output runner notes it as a warning); no half-written PNG is left."""
+
+def start_render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[[str], None],
+                 view: tuple[str, ...] = ()) -> Rendering | None:
+    """Start drawing ``frames`` of ``directory/xdmf`` in one pvbatch call, in the background: the caller goes on
+    with its own work and collects the pictures with ``Rendering.wait()``.
+
+    ParaView absent: one note in the log and None. Raises RuntimeError if the XDMF file is missing; wait() raises
+    it if pvbatch fails or takes longer than TIMEOUT_S (the deferred-output runner notes it as a warning); no
+    half-written PNG is left."""
     command = pvbatch_command()
     if command is None:
         log(f"note: no pictures of the shell: ParaView's pvbatch is not installed ({INSTALL})")
-        return []
+        return None
     if not (directory / xdmf).is_file():
         raise RuntimeError(f"{xdmf} is not in the run directory (the fields went elsewhere): nothing to draw")
     argv = [*command, str(SHOW_SHELL), str(directory / xdmf), *view]
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                               env=outside_mpi_job(os.environ))
-    try:
-        _, stderr = process.communicate(timeout=TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)  # xvfb-run, its X server and pvbatch: the whole session
-        process.communicate()
-        _remove_partial(directory, frames)
-        raise RuntimeError(f"pvbatch took longer than {TIMEOUT_S:.0f} s") from None
-    if process.returncode != 0:
-        _remove_partial(directory, frames)
-        tail = (stderr.strip().splitlines() or ["no message"])[-1]
-        if "No module named 'paraview'" in stderr:
-            tail += f" (ParaView's Python modules are missing; {INSTALL})"
-        raise RuntimeError(f"pvbatch failed (exit status {process.returncode}): {tail}")
-    written = [frame.png for frame in frames if (directory / frame.png).is_file()]
-    shown = [name for name in written if not name.startswith(".")]
-    if shown:
-        log(f"pictures of the shell (ParaView): {', '.join(shown)}")
-    return written
+                               env=outside_mpi_job(os.environ), preexec_fn=_every_core)
+    return Rendering(process, directory, frames, log)
+
+
+class Rendering:
+    """A pvbatch call under way (start_render)."""
+
+    def __init__(self, process: subprocess.Popen, directory: Path, frames: list[Frame], log: Callable[[str], None]):
+        self.process, self.directory, self.frames, self.log = process, directory, frames, log
+        self._started = time.monotonic()
+
+    def wait(self) -> list[str]:
+        """Wait for the pictures (TIMEOUT_S from the start at most); the PNG names written. Raises RuntimeError if
+        pvbatch failed or timed out."""
+        remaining = max(TIMEOUT_S - (time.monotonic() - self._started), 0.0)
+        try:
+            _, stderr = self.process.communicate(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            self.cancel()
+            raise RuntimeError(f"pvbatch took longer than {TIMEOUT_S:.0f} s") from None
+        if self.process.returncode != 0:
+            _remove_partial(self.directory, self.frames)
+            tail = (stderr.strip().splitlines() or ["no message"])[-1]
+            if "No module named 'paraview'" in stderr:
+                tail += f" (ParaView's Python modules are missing; {INSTALL})"
+            raise RuntimeError(f"pvbatch failed (exit status {self.process.returncode}): {tail}")
+        written = [frame.png for frame in self.frames if (self.directory / frame.png).is_file()]
+        shown = [name for name in written if not name.startswith(".")]
+        if shown:
+            self.log(f"pictures of the shell (ParaView): {', '.join(shown)}")
+        return written
+
+    def cancel(self) -> None:
+        """Stop the call (xvfb-run, its X server and pvbatch: the whole session) and remove what it left."""
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        self.process.communicate()
+        _remove_partial(self.directory, self.frames)
 
 
 def written_times(path: Path) -> list[float]:
@@ -143,6 +174,11 @@ def outside_mpi_job(environment: Mapping[str, str]) -> dict[str, str]:
     aborts in MPI_Init. Open MPI's permission to run as root is kept."""
     return {name: value for name, value in environment.items()
             if not name.startswith(MPI_JOB_PREFIXES) or name.startswith("OMPI_ALLOW_RUN_AS_ROOT")}
+
+
+def _every_core() -> None:
+    """In the child, before pvbatch starts: let it run on every core (mpirun binds a rank, and its children, to one)."""
+    os.sched_setaffinity(0, range(os.cpu_count() or 1))
 
 
 def _remove_partial(directory: Path, frames: list[Frame]) -> None:

@@ -193,6 +193,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     spread = history.column("inner_spread")
     growth = nonspherical.growth_report(t, spread, recorder.degrees(), inner)
     growth["seeded_degree"] = model.geometry.imperfection_degree if model.geometry.imperfection else None
+    if writer is not None and writer.xdmf and scene.output.renders:  # the field series is complete: draw it meanwhile
+        out.start_background("renders", lambda: CollapsePictures.start(out.directory, recorder.compressed_time, growth,
+                                                                     scene.output.animation, log))
     if growth["flagged"] or scene.study.stability_check:
         growth["modal_check"] = nonspherical.modal_check(disc, problem.material, recorder.compressed_state, omega_1, log)
         growth["modal_check"]["time"] = recorder.compressed_time
@@ -231,24 +234,38 @@ def run(scene: Scene, out: RunOutput) -> dict:
         out.defer("plots", lambda: plots.collapse_plots(out.directory, model, history, motion, linear,
                                                         radial.linear_inflation(p_hat, ratio, nu)))
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
-    if writer is not None and writer.xdmf and scene.output.renders:
-        out.defer("renders", lambda: collapse_pictures(out.directory, recorder.compressed_time, growth,
-                                                       scene.output.animation, log))
     problem.timings.add_phase("post_processing", time.perf_counter() - post_start)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
 
 
-def collapse_pictures(directory: Path, compressed_time: float | None, growth: dict, animation: bool, log) -> list[str]:
+class CollapsePictures:
     """The shell at release, most compressed and flagged, and with ``animation`` every snapshot joined into
-    ANIMATION, drawn by ParaView in one call; the file names written."""
-    stills = renders.collapse_frames(compressed_time, growth)
-    movie = renders.animation_frames(directory, "fields.xdmf", ANIMATION) if animation else []
-    try:
-        written = renders.render(directory, "fields.xdmf", stills + movie, log)
-        shown = [name for name in written if not name.startswith(".")]
-        return shown + (renders.write_animation(directory, ANIMATION, movie, log) if movie else [])
-    finally:
-        renders.remove_frames(directory, movie)
+    ANIMATION: drawn by ParaView in one background call (workbench.post.renders), collected by ``wait()``."""
+
+    def __init__(self, rendering: renders.Rendering, directory: Path, movie: list[renders.Frame], log):
+        self.rendering, self.directory, self.movie, self.log = rendering, directory, movie, log
+
+    @classmethod
+    def start(cls, directory: Path, compressed_time: float | None, growth: dict, animation: bool,
+              log) -> CollapsePictures | None:
+        """Start the call; None where ParaView is not installed (the log says so)."""
+        stills = renders.collapse_frames(compressed_time, growth)
+        movie = renders.animation_frames(directory, "fields.xdmf", ANIMATION) if animation else []
+        rendering = renders.start_render(directory, "fields.xdmf", stills + movie, log)
+        return cls(rendering, directory, movie, log) if rendering is not None else None
+
+    def wait(self) -> list[str]:
+        """The file names written."""
+        try:
+            written = self.rendering.wait()
+            shown = [name for name in written if not name.startswith(".")]
+            return shown + (renders.write_animation(self.directory, ANIMATION, self.movie, self.log) if self.movie else [])
+        finally:
+            renders.remove_frames(self.directory, self.movie)
+
+    def cancel(self) -> None:
+        self.rendering.cancel()
+        renders.remove_frames(self.directory, self.movie)
 
 
 def bubble_comparison(scene: Scene, model: Model, bubble, root: complex, results: dict, linear: dict, t: np.ndarray,
