@@ -42,6 +42,59 @@ def test_a_failing_deferred_output_is_a_warning(tmp_path):
     assert "warning: plots not written" in (tmp_path / "out" / "run.log").read_text()
 
 
+class FakeBackground:
+    """A background output that records what was asked of it."""
+
+    def __init__(self, calls: list[str]):
+        self.calls = calls
+        calls.append("start")
+
+    def wait(self) -> list[str]:
+        self.calls.append("wait")
+        return ["picture.png"]
+
+    def cancel(self) -> None:
+        self.calls.append("cancel")
+
+
+@pytest.mark.parametrize("cores", [4, 1])
+def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(tmp_path, monkeypatch, cores):
+    """With a core no rank uses, a background output (the renders) starts at once, beside the rest of the study;
+    without one, when the deferred outputs start (rank 0 alone works then). Either way it is collected after them,
+    once."""
+    monkeypatch.setattr("workbench.core.outputs.os.cpu_count", lambda: cores)
+    out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
+    calls = []
+    out.start_background("renders", lambda: FakeBackground(calls))
+    assert calls == (["start"] if cores > MPI.COMM_WORLD.size else [])
+    out.defer("plots", lambda: calls.append("plots") or ["plot.png"])
+    files, warnings = out.write_deferred()
+    assert calls == ["start", "plots", "wait"]
+    assert files == ["plot.png", "picture.png"] and warnings == []
+    assert out.write_deferred() == ([], []) and calls.count("wait") == 1
+    out.log.close()
+
+
+def test_a_background_output_is_stopped_when_the_run_fails_and_a_failed_start_is_a_warning(tmp_path, monkeypatch):
+    """A run that fails after its renders started stops them (nothing would collect them); a start that raises
+    (the field file is missing) is a warning, as a failed deferred output is."""
+    monkeypatch.setattr("workbench.core.outputs.os.cpu_count", lambda: 4)
+    out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
+    calls = []
+    out.start_background("renders", lambda: FakeBackground(calls))
+    out.cancel_background()
+    assert calls == ["start", "cancel"]
+    assert out.write_deferred() == ([], []) and calls == ["start", "cancel"]
+
+    def missing():
+        raise RuntimeError("fields.xdmf is not in the run directory")
+
+    out.start_background("renders", missing)
+    files, warnings = out.write_deferred()
+    assert files == [] and len(warnings) == 1 and "renders not written" in warnings[0] and "fields.xdmf" in warnings[0]
+    out.log.close()
+
+
 def test_a_failing_plot_keeps_the_converged_answer(tmp_path, monkeypatch):
     """A coarse headline inflation whose plotting raises: the run succeeds, summary.json has the results, the
     fields written before the plots, and the plot failure under ``warnings``."""
