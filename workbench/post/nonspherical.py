@@ -46,6 +46,8 @@ CHECK_MODES = 8
 #: SLEPc's relative tolerance of the modal check's eigenpairs: the verdict needs the sign and the degree, the log
 #: five digits of omega^2 (they agree with a 1e-10 solve to 1e-11 on the headline's state).
 MODAL_CHECK_TOLERANCE = 1e-8
+#: Halvings of the bracket of the lowest eigenvalue before the eigen-solve (one factorisation each).
+BRACKET_HALVINGS = 3
 
 
 def degree_columns(max_degree: int = MAX_DEGREE) -> list[str]:
@@ -140,11 +142,10 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     M = compat.assemble_matrix(mass, bcs, diagonal=0.0)
     scale = omega_reference ** 2
     negative = count_below(K, M, -1e-6 * scale, symmetrize=True)
-    shift = 8.0 * scale  # one factorisation for the states measured (lowest omega^2 -76 at 5 % hoop strain)
-    while count_below(K, M, -shift, symmetrize=True):
-        shift *= 4.0
+    lowest_bound = lowest_eigenvalue_bound(K, M, scale, negative)
+    shift = -lowest_bound + scale  # K + shift M is positive definite
     K.axpy(shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-    pairs = solve_eigenproblem(K, M, 1e-3 * scale, CHECK_MODES, symmetric=False, tol=MODAL_CHECK_TOLERANCE)
+    pairs = solve_eigenproblem(K, M, shift + lowest_bound, CHECK_MODES, symmetric=False, tol=MODAL_CHECK_TOLERANCE)
     start = time.perf_counter()
     classifier = ModeClassifier(disc, rigid_omega=0.0)
     modes = []
@@ -164,6 +165,28 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
         f"{classify_seconds:.2g} s")
     return {"negative_eigenvalues": negative, "unstable": unstable, "lowest_omega_squared": lowest["omega_squared"],
             "lowest_kind": lowest["kind"], "lowest_degree": lowest["degree"], "modes": modes}
+
+
+def lowest_eigenvalue_bound(K: PETSc.Mat, M: PETSc.Mat, scale: float, negative: int) -> float:
+    """A lower bound of the lowest omega^2 of K phi = omega^2 M phi, close below it, from matrix inertias
+    (``negative``: the count below -1e-6 ``scale``, already known).
+
+    A stable state's bound is 0 (its lowest modes are near 0: rigid or soft). Otherwise the bracket -8 scale,
+    -32 scale, ... is widened until nothing lies below it (one factorisation for the states measured: the
+    lowest omega^2 -76 at 5 % hoop strain), then halved BRACKET_HALVINGS times: shift-invert at a target
+    just below the cluster of negative eigenvalues converges in a fraction of the restarts a far target needs."""
+    if not negative:
+        return 0.0
+    lower, upper = -8.0 * scale, -1e-6 * scale
+    while count_below(K, M, lower, symmetrize=True):
+        lower, upper = 4.0 * lower, lower
+    for _ in range(BRACKET_HALVINGS):
+        middle = 0.5 * (lower + upper)
+        if count_below(K, M, middle, symmetrize=True):
+            upper = middle
+        else:
+            lower = middle
+    return lower
 
 
 def amplitude_plot(directory: Path, t: np.ndarray, degrees: dict[int, np.ndarray], spread: np.ndarray,
