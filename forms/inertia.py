@@ -20,6 +20,8 @@ class Inertia:
 
     acceleration: object  # dolfinx.fem.Function
     density: float = 1.0
+    #: Its Jacobian, the mass matrix times the acceleration's shift, is symmetric.
+    symmetric_tangent = True
 
     def residual(self, ctx: FormContext) -> ufl.Form:
         return self.density * ufl.dot(self.acceleration, ctx.v) * ctx.dx

@@ -18,6 +18,8 @@ class NeoHookean:
     """Compressible neo-Hookean energy with Blatz's volumetric term (2.54)."""
 
     beta: float
+    #: The residual is the derivative of an energy: its Jacobian (the energy's Hessian) is symmetric.
+    symmetric_tangent = True
 
     def strain_energy(self, F):
         """W/mu as a UFL expression of the deformation gradient."""

@@ -219,7 +219,10 @@ class Elastodynamics:
         if self.coupling:
             configure_low_rank_ksp(ksp, s.newton.linear_solver)
         else:
-            s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs)
+            symmetric = all(getattr(term, "symmetric_tangent", False) for term in self.terms)
+            if symmetric:
+                self._A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+            s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs, symmetric=symmetric)
         return ts
 
     def _start_solve(self, snes, X: PETSc.Vec) -> None:
