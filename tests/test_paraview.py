@@ -219,13 +219,3 @@ def test_a_run_under_mpirun_draws_its_pictures(tmp_path):
     for index in range(renders.MODES_DRAWN):
         assert f"mode_{index}.png" in summary["files"]
         assert_png(out / f"mode_{index}.png")
-
-
-@pytest.mark.fast
-def test_the_mpi_job_variables_are_left_out_of_pvbatchs_environment():
-    """The variables a launcher gives a rank go; the rest, and Open MPI's permission to run as root, stay."""
-    kept = renders.outside_mpi_job({"OMPI_COMM_WORLD_RANK": "0", "PMIX_RANK": "0", "OMPI_MCA_ess_base_jobid": "1",
-                                    "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-                                    "DISPLAY": ":99", "PATH": "/usr/bin"})
-    assert kept == {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "DISPLAY": ":99",
-                    "PATH": "/usr/bin"}

@@ -62,7 +62,7 @@ def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(t
     """With a core no rank uses, a background output (the renders) starts at once, beside the rest of the study;
     without one, when the deferred outputs start (rank 0 alone works then). Either way it is collected after them,
     once."""
-    monkeypatch.setattr("workbench.core.outputs.os.cpu_count", lambda: cores)
+    monkeypatch.setattr("workbench.core.child_processes.os.cpu_count", lambda: cores)
     out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
     calls = []
     out.start_background("renders", lambda: FakeBackground(calls))
@@ -78,7 +78,7 @@ def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(t
 def test_a_background_output_is_stopped_when_the_run_fails_and_a_failed_start_is_a_warning(tmp_path, monkeypatch):
     """A run that fails after its renders started stops them (nothing would collect them); a start that raises
     (the field file is missing) is a warning, as a failed deferred output is."""
-    monkeypatch.setattr("workbench.core.outputs.os.cpu_count", lambda: 4)
+    monkeypatch.setattr("workbench.core.child_processes.os.cpu_count", lambda: 4)
     out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
     calls = []
     out.start_background("renders", lambda: FakeBackground(calls))

@@ -32,6 +32,7 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
+from workbench.core.child_processes import spare_core
 from workbench.core.failures import InputError
 from workbench.fem import compat
 
@@ -237,7 +238,7 @@ class RunOutput:
         if self.comm.rank != 0:
             return
         self._background.append(BackgroundOutput(name, start))
-        if (os.cpu_count() or 1) > self.comm.size:
+        if spare_core(self.comm):
             self._start_background()
 
     def _start_background(self) -> None:
@@ -269,6 +270,8 @@ class RunOutput:
         self._start_background()
         waits = [DeferredOutput(output.name, output.running.wait) for output in self._background if output.running is not None]
         for output in self._deferred + waits:
+            if output.collective:
+                sleeping_barrier(self.comm)
             failure = None
             if output.collective or self.comm.rank == 0:
                 try:
@@ -280,9 +283,20 @@ class RunOutput:
                 failure = next((f for f in self.comm.allgather(failure) if f is not None), None)
             if failure is not None:
                 self.warn(f"{output.name} not written ({failure}); the results in summary.json stand")
+        sleeping_barrier(self.comm)
         self._deferred.clear()
         self._background.clear()
         return files, list(self.warnings)
+
+
+def sleeping_barrier(comm: MPI.Comm, poll_s: float = 0.005) -> None:
+    """A barrier whose waiting ranks sleep: Open MPI's blocking calls poll at full speed, so ranks waiting while
+    rank 0 writes the plots would keep their cores from the pictures' pvbatch."""
+    if comm.size == 1:
+        return
+    request = comm.Ibarrier()
+    while not request.Test():
+        time.sleep(poll_s)
 
 
 def claim_directory(directory: Path, resume: bool = False, keep: bool = False) -> str:

@@ -19,8 +19,10 @@ import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Callable
 from xml.etree import ElementTree
+
+from workbench.core.child_processes import every_core, outside_mpi_job
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "paraview"
 SHOW_SHELL = SCRIPTS / "show_shell.py"
@@ -28,8 +30,6 @@ SHOW_SHELL = SCRIPTS / "show_shell.py"
 TIMEOUT_S = 300.0
 #: The lowest modes drawn (rigid modes left out).
 MODES_DRAWN = 4
-#: Prefixes of the environment variables an MPI launcher gives its ranks (left out of pvbatch's environment).
-MPI_JOB_PREFIXES = ("OMPI_", "PMIX_", "OPAL_", "PRTE_", "ORTE_", "PMI_")
 #: Seconds each snapshot is shown in an animation.
 FRAME_SECONDS = 0.25
 #: What a machine without ParaView needs, for the note.
@@ -81,7 +81,7 @@ def start_render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                               env=outside_mpi_job(os.environ), preexec_fn=_every_core)
+                               env=outside_mpi_job(os.environ), preexec_fn=every_core)
     return Rendering(process, directory, frames, log)
 
 
@@ -166,19 +166,6 @@ def _imageio():
         except ImportError:
             return None
     return imageio
-
-
-def outside_mpi_job(environment: Mapping[str, str]) -> dict[str, str]:
-    """``environment`` without the variables by which an MPI launcher (Open MPI, PMIx) tells its ranks which job
-    they belong to: pvbatch is an MPI program too, and started from a rank of a ``mpirun`` job with them it
-    aborts in MPI_Init. Open MPI's permission to run as root is kept."""
-    return {name: value for name, value in environment.items()
-            if not name.startswith(MPI_JOB_PREFIXES) or name.startswith("OMPI_ALLOW_RUN_AS_ROOT")}
-
-
-def _every_core() -> None:
-    """In the child, before pvbatch starts: let it run on every core (mpirun binds a rank, and its children, to one)."""
-    os.sched_setaffinity(0, range(os.cpu_count() or 1))
 
 
 def _remove_partial(directory: Path, frames: list[Frame]) -> None:

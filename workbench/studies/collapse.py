@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.core import checks
+from workbench.core import checks, child_processes
 from workbench.core.ladder import P2_CURVED, STEPS, Family, H, Ladder, vary
 from workbench.core.model import Model, resolve
 from workbench.core.outputs import RunOutput
@@ -108,6 +108,33 @@ class CollapseRecorder:
         return {n: self.history.column(name) for n, name in enumerate(self.degree_names, 1)}
 
 
+class ReferenceMotion:
+    """The 1D nonlinear radial collapse (references/radial_dynamics.py) of (p_hat, R_O/R_I, nu, end time), or
+    none: computed by a child process beside the 3D run where a core is free (rank 0; it costs about 1 s a
+    period), else here when collected."""
+
+    def __init__(self, arguments: tuple | None, comm):
+        self.arguments, self.comm = arguments, comm
+        self._call = None
+        if arguments is not None and comm.rank == 0 and child_processes.spare_core(comm):
+            self._call = child_processes.Call(radial_dynamics.radial_collapse, *arguments[:3], end_time=arguments[3])
+
+    def collect(self, timings) -> radial_dynamics.RadialMotion | None:
+        """The motion, on every rank; the wait (or the computation) is the run's phase "reference"."""
+        if self.arguments is None:
+            return None
+        start = time.perf_counter()
+        if self._call is not None or self.comm.rank == 0:
+            p_hat, ratio, nu, end = self.arguments
+            motion = self._call.result() if self._call is not None else \
+                radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
+        else:
+            motion = None
+        motion = self.comm.bcast(motion, root=0)
+        timings.add_phase("reference", time.perf_counter() - start)
+        return motion
+
+
 def run(scene: Scene, out: RunOutput) -> dict:
     """The collapse study; returns its part of summary.json."""
     model = resolve(scene)
@@ -121,19 +148,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * tau * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {tau:.4g} s)")
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
-    reference_start = time.perf_counter()
-    motion = None if bubble else radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=reference_end)
-    if motion:
-        reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
-        log(f"1D nonlinear reference: collapse time {reached}"
-            + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
-    else:
+    reference = ReferenceMotion(None if bubble else (p_hat, ratio, nu, reference_end), out.comm)
+    if bubble:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
-
-    reference_seconds = time.perf_counter() - reference_start
     problem = build(model, out.comm, log)
-    problem.timings.add_phase("reference", reference_seconds)
     checkpoints = Checkpointing(out, problem.disc.V, scene)
 
     def inflate() -> None:
@@ -176,6 +195,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
                                       "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
+    motion = reference.collect(problem.timings)
+    if motion:
+        reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
+        log(f"1D nonlinear reference: collapse time {reached}"
+            + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     post_start = time.perf_counter()
 
     t = history.column("time")
