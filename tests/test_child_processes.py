@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -27,6 +28,13 @@ def test_a_call_in_a_child_gives_what_the_call_here_gives():
 def test_a_call_that_raises_in_its_child_raises_here_with_its_message():
     with pytest.raises(RuntimeError, match="math.sqrt failed in its child process .*math domain error"):
         Call(math.sqrt, -1.0).result()
+
+
+def test_a_cancelled_call_is_stopped_at_once():
+    call = Call(time.sleep, 60.0)
+    start = time.perf_counter()
+    call.cancel()
+    assert call._process.returncode is not None and time.perf_counter() - start < 5
 
 
 def test_a_child_does_not_see_the_mpi_job(monkeypatch):

@@ -76,15 +76,16 @@ def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(t
 
 
 def test_a_background_output_is_stopped_when_the_run_fails_and_a_failed_start_is_a_warning(tmp_path, monkeypatch):
-    """A run that fails after its renders started stops them (nothing would collect them); a start that raises
-    (the field file is missing) is a warning, as a failed deferred output is."""
+    """A run that fails after its renders or its reference's child started stops them (nothing would collect
+    them); a start that raises (the field file is missing) is a warning, as a failed deferred output is."""
     monkeypatch.setattr("workbench.core.child_processes.os.cpu_count", lambda: 4)
     out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
     calls = []
     out.start_background("renders", lambda: FakeBackground(calls))
+    out.track_child(FakeBackground(calls))  # the 1D reference, which the study collects itself
     out.cancel_background()
-    assert calls == ["start", "cancel"]
-    assert out.write_deferred() == ([], []) and calls == ["start", "cancel"]
+    assert calls == ["start", "start", "cancel", "cancel"]
+    assert out.write_deferred() == ([], []) and calls.count("cancel") == 2
 
     def missing():
         raise RuntimeError("fields.xdmf is not in the run directory")

@@ -64,3 +64,9 @@ class Call:
             tail = (stderr.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
             raise RuntimeError(f"{self.name} failed in its child process (exit status {self._process.returncode}): {tail}")
         return pickle.loads(stdout)
+
+    def cancel(self) -> None:
+        """Stop the child if it still runs (nothing will collect it: the run failed)."""
+        if self._process.poll() is None:
+            self._process.kill()
+        self._process.communicate()

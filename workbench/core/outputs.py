@@ -166,7 +166,7 @@ class DeferredOutput:
 
 
 class Background(Protocol):
-    """An optional output running in a child process: ``wait()`` returns its files (or raises), ``cancel()``
+    """Work in a child process: for an optional output ``wait()`` returns its files (or raises); ``cancel()``
     stops it and removes what it left."""
 
     def wait(self) -> list[str]: ...
@@ -198,6 +198,7 @@ class RunOutput:
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
         self._background: list[BackgroundOutput] = []  # of start_background, not collected yet
+        self._children: list[Background] = []  # of track_child
         self.warnings: list[str] = []  # what a run did otherwise than asked (summary.json's ``warnings``)
 
     def path(self, name: str) -> Path:
@@ -253,12 +254,20 @@ class RunOutput:
                 self.log.detail(traceback.format_exc().rstrip())
                 self.warn(f"{output.name} not written ({type(error).__name__}: {error}); the results in summary.json stand")
 
+    def track_child(self, child: Background) -> None:
+        """A child process the study will collect itself (its 1D reference), to be stopped if the run fails."""
+        self._children.append(child)
+
     def cancel_background(self) -> None:
-        """Stop every background output still running (the study failed or was stopped: nothing will wait for it)."""
+        """Stop every background output and tracked child still running (the study failed or was stopped: nothing
+        will collect them)."""
         for output in self._background:
             if output.running is not None:
                 output.running.cancel()
+        for child in self._children:
+            child.cancel()
         self._background.clear()
+        self._children.clear()
 
     def write_deferred(self) -> tuple[list[str], list[str]]:
         """Write the queued outputs in order, then collect the background ones: (the files written, the run's

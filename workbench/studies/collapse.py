@@ -113,11 +113,12 @@ class ReferenceMotion:
     none: computed by a child process beside the 3D run where a core is free (rank 0; it costs about 1 s a
     period), else here when collected."""
 
-    def __init__(self, arguments: tuple | None, comm):
-        self.arguments, self.comm = arguments, comm
+    def __init__(self, arguments: tuple | None, out: RunOutput):
+        self.arguments, self.comm = arguments, out.comm
         self._call = None
-        if arguments is not None and comm.rank == 0 and child_processes.spare_core(comm):
+        if arguments is not None and self.comm.rank == 0 and child_processes.spare_core(self.comm):
             self._call = child_processes.Call(radial_dynamics.radial_collapse, *arguments[:3], end_time=arguments[3])
+            out.track_child(self._call)  # stopped if the run fails before collecting it
 
     def collect(self, timings) -> radial_dynamics.RadialMotion | None:
         """The motion, on every rank; the wait (or the computation) is the run's phase "reference"."""
@@ -148,7 +149,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * tau * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {tau:.4g} s)")
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
-    reference = ReferenceMotion(None if bubble else (p_hat, ratio, nu, reference_end), out.comm)
+    reference = ReferenceMotion(None if bubble else (p_hat, ratio, nu, reference_end), out)
     if bubble:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
