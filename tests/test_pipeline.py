@@ -57,16 +57,13 @@ class FakeBackground:
         self.calls.append("cancel")
 
 
-@pytest.mark.parametrize("cores", [4, 1])
-def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(tmp_path, monkeypatch, cores):
-    """With a core no rank uses, a background output (the renders) starts at once, beside the rest of the study;
-    without one, when the deferred outputs start (rank 0 alone works then). Either way it is collected after them,
-    once."""
-    monkeypatch.setattr("workbench.core.child_processes.os.cpu_count", lambda: cores)
+def test_a_background_output_starts_at_once_and_is_collected_last(tmp_path):
+    """A background output (the renders) starts at once, beside the rest of the study, and is collected after
+    the deferred outputs, once."""
     out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
     calls = []
     out.start_background("renders", lambda: FakeBackground(calls))
-    assert calls == (["start"] if cores > MPI.COMM_WORLD.size else [])
+    assert calls == ["start"]
     out.defer("plots", lambda: calls.append("plots") or ["plot.png"])
     files, warnings = out.write_deferred()
     assert calls == ["start", "plots", "wait"]
@@ -75,10 +72,9 @@ def test_a_background_output_starts_where_a_core_is_free_and_is_collected_last(t
     out.log.close()
 
 
-def test_a_background_output_is_stopped_when_the_run_fails_and_a_failed_start_is_a_warning(tmp_path, monkeypatch):
+def test_a_background_output_is_stopped_when_the_run_fails_and_a_failed_start_is_a_warning(tmp_path):
     """A run that fails after its renders or its reference's child started stops them (nothing would collect
     them); a start that raises (the field file is missing) is a warning, as a failed deferred output is."""
-    monkeypatch.setattr("workbench.core.child_processes.os.cpu_count", lambda: 4)
     out = RunOutput(tmp_path / "out", MPI.COMM_WORLD, quiet=True)
     calls = []
     out.start_background("renders", lambda: FakeBackground(calls))

@@ -32,7 +32,6 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
-from workbench.core.child_processes import spare_core
 from workbench.core.failures import InputError
 from workbench.fem import compat
 
@@ -174,16 +173,6 @@ class Background(Protocol):
     def cancel(self) -> None: ...
 
 
-@dataclass
-class BackgroundOutput:
-    """An optional output of ``RunOutput.start_background``: its start function and, once started, what runs."""
-
-    name: str
-    start: Callable[[], Background | None]
-    started: bool = False
-    running: Background | None = None
-
-
 class RunOutput:
     """The output directory of one run."""
 
@@ -197,7 +186,7 @@ class RunOutput:
             self.log(claim)
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
-        self._background: list[BackgroundOutput] = []  # of start_background, not collected yet
+        self._background: list[tuple[str, Background]] = []  # (name, what runs) of start_background, not collected yet
         self._children: list[Background] = []  # of track_child
         self.warnings: list[str] = []  # what a run did otherwise than asked (summary.json's ``warnings``)
 
@@ -231,28 +220,21 @@ class RunOutput:
         self._deferred.append(DeferredOutput(name, write, collective))
 
     def start_background(self, name: str, start: Callable[[], Background | None]) -> None:
-        """An optional output that runs beside the rest of the run in a child process, on rank 0: started now
-        where the machine has a core no rank uses, else when the deferred outputs start (rank 0 alone works
-        then); write_deferred collects it after them. ``start()`` returns a Background, or None for nothing to
-        collect; if it raises, the output is noted as not written, as a failed deferred output is (rank 0 keeps
-        the warnings of summary.json)."""
+        """Start an optional output now, on rank 0, in a child process that runs beside the rest of the run
+        (work a rank does alone leaves it a core: the other ranks sleep meanwhile, sleeping_barrier);
+        write_deferred collects it after the deferred outputs. ``start()`` returns a Background, or None for
+        nothing to collect; if it raises, the output is noted as not written, as a failed deferred output is
+        (rank 0 keeps the warnings of summary.json)."""
         if self.comm.rank != 0:
             return
-        self._background.append(BackgroundOutput(name, start))
-        if spare_core(self.comm):
-            self._start_background()
-
-    def _start_background(self) -> None:
-        """Start the background outputs not started yet."""
-        for output in self._background:
-            if output.started:
-                continue
-            output.started = True
-            try:
-                output.running = output.start()
-            except Exception as error:  # noqa: BLE001 - an optional output must never cost the answer
-                self.log.detail(traceback.format_exc().rstrip())
-                self.warn(f"{output.name} not written ({type(error).__name__}: {error}); the results in summary.json stand")
+        try:
+            running = start()
+        except Exception as error:  # noqa: BLE001 - an optional output must never cost the answer
+            self.log.detail(traceback.format_exc().rstrip())
+            self.warn(f"{name} not written ({type(error).__name__}: {error}); the results in summary.json stand")
+            return
+        if running is not None:
+            self._background.append((name, running))
 
     def track_child(self, child: Background) -> None:
         """A child process the study will collect itself (its 1D reference), to be stopped if the run fails."""
@@ -261,9 +243,8 @@ class RunOutput:
     def cancel_background(self) -> None:
         """Stop every background output and tracked child still running (the study failed or was stopped: nothing
         will collect them)."""
-        for output in self._background:
-            if output.running is not None:
-                output.running.cancel()
+        for _, running in self._background:
+            running.cancel()
         for child in self._children:
             child.cancel()
         self._background.clear()
@@ -276,8 +257,7 @@ class RunOutput:
         A failing writer is logged (with its traceback) and skipped, never fatal: the answer is already on
         disk. A collective writer's failure on any rank is reported on every rank (rank 0 writes the summary)."""
         files: list[str] = []
-        self._start_background()
-        waits = [DeferredOutput(output.name, output.running.wait) for output in self._background if output.running is not None]
+        waits = [DeferredOutput(name, running.wait) for name, running in self._background]
         for output in self._deferred + waits:
             if output.collective:
                 sleeping_barrier(self.comm)

@@ -26,7 +26,7 @@ import numpy as np
 from workbench.core import checks, child_processes
 from workbench.core.ladder import P2_CURVED, STEPS, Family, H, Ladder, vary
 from workbench.core.model import Model, resolve
-from workbench.core.outputs import RunOutput
+from workbench.core.outputs import RunOutput, sleeping_barrier
 from workbench.core.results import relative_errors
 from workbench.core.scene import Scene
 from workbench.core.schema import field
@@ -110,11 +110,12 @@ class CollapseRecorder:
 
 class ReferenceMotion:
     """The 1D nonlinear radial collapse (references/radial_dynamics.py) of (p_hat, R_O/R_I, nu, end time), or
-    none: computed by a child process beside the 3D run where a core is free (rank 0; it costs about 1 s a
-    period), else here when collected."""
+    none: computed by a child process beside the 3D run where a core is free, else by rank 0 when collected
+    (about 1 s a period)."""
 
     def __init__(self, arguments: tuple | None, out: RunOutput):
         self.arguments, self.comm = arguments, out.comm
+        self.seconds = 0.0  # the wait for it, or its computation, when collected
         self._call = None
         if arguments is not None and self.comm.rank == 0 and child_processes.spare_core(self.comm):
             self._call = child_processes.Call(radial_dynamics.radial_collapse, *arguments[:3], end_time=arguments[3])
@@ -131,8 +132,10 @@ class ReferenceMotion:
                 radial_dynamics.radial_collapse(p_hat, ratio, nu, end_time=end)
         else:
             motion = None
+        sleeping_barrier(self.comm)  # the other ranks leave rank 0's pvbatch a core while it computes
         motion = self.comm.bcast(motion, root=0)
-        timings.add_phase("reference", time.perf_counter() - start)
+        self.seconds = time.perf_counter() - start
+        timings.add_phase("reference", self.seconds)
         return motion
 
 
@@ -149,7 +152,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     log(f"linear breathing mode: omega_1 = {omega_1:.6g}, collapse time pi/(2 omega_1) = {math.pi / (2 * omega_1):.6g} "
         f"({math.pi / (2 * omega_1) * tau * 1e9:.4g} ns); step {dt:.4g}, end {end:.4g} (time scale {tau:.4g} s)")
     reference_end = min(end, REFERENCE_PERIODS * 2 * math.pi / omega_1)
-    reference = ReferenceMotion(None if bubble else (p_hat, ratio, nu, reference_end), out)
+    reference_motion = ReferenceMotion(None if bubble else (p_hat, ratio, nu, reference_end), out)
     if bubble:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
@@ -196,11 +199,6 @@ def run(scene: Scene, out: RunOutput) -> dict:
                                       "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
-    motion = reference.collect(problem.timings)
-    if motion:
-        reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
-        log(f"1D nonlinear reference: collapse time {reached}"
-            + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     post_start = time.perf_counter()
 
     t = history.column("time")
@@ -218,12 +216,27 @@ def run(scene: Scene, out: RunOutput) -> dict:
     spread = history.column("inner_spread")
     growth = nonspherical.growth_report(t, spread, recorder.degrees(), inner)
     growth["seeded_degree"] = model.geometry.imperfection_degree if model.geometry.imperfection else None
-    if writer is not None and writer.xdmf and scene.output.renders:  # the field series is complete: draw it meanwhile
+    # The field series is complete: ParaView draws it in a child process, at once where a core is free, else once
+    # the modal check (all ranks) is done and rank 0 goes on alone (reference, summary, plots).
+    pictures = writer is not None and writer.xdmf and scene.output.renders
+    early = child_processes.spare_core(out.comm)
+
+    def draw_pictures() -> None:
         out.start_background("renders", lambda: CollapsePictures.start(out.directory, recorder.compressed_time, growth,
                                                                      scene.output.animation, log))
+
+    if pictures and early:
+        draw_pictures()
     if growth["flagged"] or scene.study.stability_check:
         growth["modal_check"] = nonspherical.modal_check(disc, problem.material, recorder.compressed_state, omega_1, log)
         growth["modal_check"]["time"] = recorder.compressed_time
+    if pictures and not early:
+        draw_pictures()
+    motion = reference_motion.collect(problem.timings)
+    if motion:
+        reached = f"{motion.collapse_time:.6g}" if math.isfinite(motion.collapse_time) else f"not reached by t = {reference_end:.4g}"
+        log(f"1D nonlinear reference: collapse time {reached}"
+            + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     if growth["flagged"]:
         metrics, dropped = non_spherical_past(metrics, growth, t, inner)
         log(flag_note(growth, dropped))
@@ -259,7 +272,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         out.defer("plots", lambda: plots.collapse_plots(out.directory, model, history, motion, linear,
                                                         radial.linear_inflation(p_hat, ratio, nu)))
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
-    problem.timings.add_phase("post_processing", time.perf_counter() - post_start)
+    problem.timings.add_phase("post_processing", time.perf_counter() - post_start - reference_motion.seconds)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
 
 
