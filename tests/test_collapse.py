@@ -56,6 +56,15 @@ def test_headline_collapse_matches_nonlinear_1d(tmp_path):
     assert error["linear"]["collapse_time"] == pytest.approx(nonlinear_excess, abs=1.5e-3)
     time_scale = math.sqrt(1100 * 1e-6**2 / 20e6)  # runs/collapse.toml: rho, R_I, mu
     assert results["collapse_time_s"] == pytest.approx(results["collapse_time"] * time_scale, rel=1e-12)
+    # the Newton statistics are the history's: its mean and largest count a step, and the Jacobians of the time
+    # loop alone (the inflation's are not among them); factorisation reuse keeps those well below the iterations
+    with open(tmp_path / "out" / "history.csv") as handle:
+        iterations = [int(row["newton_iterations"]) for row in csv.DictReader(handle)][1:]
+    assert len(iterations) == results["steps"] == 30  # 0.3 periods at 100 steps a period
+    assert results["newton_iterations_per_step"] == pytest.approx(sum(iterations) / len(iterations), rel=1e-12)
+    assert results["newton_iterations_max"] == max(iterations) >= 2
+    assert 1 <= results["jacobians"] < sum(iterations) / 5
+    assert results["jacobians"] <= summary["timings_s"]["jacobian_evaluations"] - 1
 
 
 @pytest.mark.slow

@@ -195,10 +195,16 @@ def run(scene: Scene, out: RunOutput) -> dict:
                 f"{state.newton_iterations} Newton its, {state.seconds:.2f} s/step")
 
     try:
+        jacobians_before = problem.timings.jacobian_evaluations
         steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
                                       "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{buckling_context(history)}") from None
+    newton = newton_statistics(history.column("newton_iterations")[1:],
+                               problem.timings.jacobian_evaluations - jacobians_before)
+    if newton["newton_iterations_per_step"] is not None:
+        log(f"{steps} time steps: {newton['newton_iterations_per_step']:.2f} Newton iterations a step (at most "
+            f"{newton['newton_iterations_max']}), {newton['jacobians']} Jacobians factorised")
     post_start = time.perf_counter()
 
     t = history.column("time")
@@ -251,6 +257,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "non_spherical": growth,
         "steps": steps,
         "time_step": dt,
+        **newton,
     }
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
@@ -376,6 +383,15 @@ def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | N
     except ValueError as reason:
         log(f"note: no decay rate: {reason}; raise study.end_periods")
         return None
+
+
+def newton_statistics(iterations: np.ndarray, jacobians: int) -> dict:
+    """Newton iterations a time step (mean and most, over the steps of the history) and the Jacobians assembled
+    and factorised in the time loop."""
+    if not iterations.size:
+        return {"newton_iterations_per_step": None, "newton_iterations_max": None, "jacobians": jacobians}
+    return {"newton_iterations_per_step": float(iterations.mean()), "newton_iterations_max": int(iterations.max()),
+            "jacobians": jacobians}
 
 
 def _reached(value: float) -> float | None:
