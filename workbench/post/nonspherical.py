@@ -134,6 +134,7 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     n = 1, left out of the verdict). The matrix inertia counts the eigenvalues below -1e-6 omega_reference^2;
     the CHECK_MODES lowest are computed by shift-invert on K + s M, s from the inertia so that it is positive
     definite, and classified by shape. Unstable: a deforming mode (n != 1) with omega^2 < 0."""
+    check_start = time.perf_counter()
     saved = disc.u.vector.copy()
     state.copy(disc.u.vector)
     compat.scatter_forward(disc.u)
@@ -145,8 +146,10 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     lowest_bound = lowest_eigenvalue_bound(K, M, scale, negative)
     shift = -lowest_bound + scale  # K + shift M is positive definite
     K.axpy(shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+    solve_start = time.perf_counter()
     pairs = solve_eigenproblem(K, M, shift + lowest_bound, CHECK_MODES, symmetric=False, tol=MODAL_CHECK_TOLERANCE)
     start = time.perf_counter()
+    solve_seconds = start - solve_start
     classifier = ModeClassifier(disc, rigid_omega=0.0)
     modes = []
     for pair in pairs:
@@ -161,8 +164,8 @@ def modal_check(disc: Discretisation, material, state, omega_reference: float, l
     unstable = lowest["degree"] != 1 and lowest["omega_squared"] < 0
     log(f"modal check at the most compressed state: {negative} eigenvalue(s) of the elastic tangent below zero "
         f"(inertia); lowest deforming mode omega^2 = {lowest['omega_squared']:.5g} ({lowest['kind']} n = "
-        f"{lowest['degree']}): {'UNSTABLE' if unstable else 'stable'}; {len(modes)} modes classified in "
-        f"{classify_seconds:.2g} s")
+        f"{lowest['degree']}): {'UNSTABLE' if unstable else 'stable'}; {time.perf_counter() - check_start:.2g} s (one "
+        f"eigen-solve {solve_seconds:.2g} s, {len(modes)} modes classified in {classify_seconds:.2g} s)")
     return {"negative_eigenvalues": negative, "unstable": unstable, "lowest_omega_squared": lowest["omega_squared"],
             "lowest_kind": lowest["kind"], "lowest_degree": lowest["degree"], "modes": modes}
 
