@@ -9,8 +9,10 @@ reproduce one fault class: a user's directory, an exception on one MPI rank, out
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import resource
 import subprocess
 import sys
 import tempfile
@@ -56,13 +58,28 @@ def _mutated(data: dict, draw) -> dict:
     return data
 
 
+@contextlib.contextmanager
+def memory_headroom(extra_bytes: int = 4 * 2**30):
+    """At most ``extra_bytes`` more address space for this process inside the block: an allocation past it raises
+    MemoryError here (a failing example) instead of growing until the machine's OOM killer stops the whole run."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    with open("/proc/self/statm") as handle:
+        used = int(handle.read().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (used + extra_bytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
 @pytest.mark.fast
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(st.data())
 def test_a_mutated_shipped_scene_is_accepted_or_refused_in_one_line(data):
     """Any one-key mutation of any shipped scene: accepted, or one line (a ValueError) naming the file, quickly.
-    A TypeError, OverflowError, ZeroDivisionError or KeyError here is a bug that would reach the user as a
-    traceback."""
+    A TypeError, OverflowError, ZeroDivisionError, KeyError or MemoryError here is a bug that would reach the user
+    as a traceback (or a machine out of memory). The examples are the same in every run (derandomize), so the
+    tier's answer does not depend on the draw."""
     path = data.draw(st.sampled_from(SCENES))
     scene = _mutated(tomllib.loads(path.read_text()), data.draw)
     with tempfile.TemporaryDirectory() as tmp:
@@ -70,7 +87,8 @@ def test_a_mutated_shipped_scene_is_accepted_or_refused_in_one_line(data):
         mutant.write_text(tomli_w.dumps(scene))
         start = time.perf_counter()
         try:
-            prepare(mutant)
+            with memory_headroom():
+                prepare(mutant)
         except ValueError as error:
             message = str(error)
             assert "\n" not in message and message, message
