@@ -36,6 +36,13 @@ RELATIVE = 1e-9
 #: near 1e-9 and grown 1e3-1e4 times) by up to 4.4e-7 of themselves (measured); the collapse time itself by 1e-11.
 SCENE_RELATIVE = {"collapse": 1e-6}
 ABSOLUTE = 1e-15  # below this, a difference is round-off of a quantity that is zero
+#: Leaves that count the solver's work (added after 19b04f8; the round-off solve changes them by construction).
+SOLVER_COUNTERS = ("results.newton_iterations_per_step", "results.newton_iterations_max", "results.jacobians")
+#: SLEPc's relative tolerance. A converged pair's residual estimate below it is round-off, and moves with the
+#: summation order of the BLAS (one thread or two: up to 7x on residuals of 1e-15); errors and the spreads of
+#: degenerate groups, differences of frequencies, move by some 1e-12 with it and are compared to it absolutely
+#: (the frequencies themselves stay within RELATIVE).
+EIGEN_TOLERANCE = 1e-10
 
 
 def leaves(summary: dict) -> dict[str, object]:
@@ -67,17 +74,22 @@ def round_off_time(key: str, expected: dict[str, object], actual: dict[str, obje
 
 
 def mismatches(expected: dict[str, object], actual: dict[str, object], relative: float = RELATIVE) -> list[str]:
-    """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero), anything else not equal; the times
-    of round-off amplitudes are not compared."""
+    """The leaves that differ: numbers beyond RELATIVE (or ABSOLUTE near zero; errors and spreads EIGEN_TOLERANCE),
+    anything else not equal; the times of round-off amplitudes, converged eigen residuals and solver counters are
+    not compared."""
     found = [f"{key}: missing" for key in expected if key not in actual]
-    found += [f"{key}: new leaf {actual[key]!r}" for key in actual if key not in expected]
+    found += [f"{key}: new leaf {actual[key]!r}" for key in actual if key not in expected and key not in SOLVER_COUNTERS]
     for key, want in expected.items():
-        if key not in actual or round_off_time(key, expected, actual):
+        if key not in actual or key in SOLVER_COUNTERS or round_off_time(key, expected, actual):
             continue
         got = actual[key]
         numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
+        leaf = key.rpartition(".")[2]
+        if numbers and leaf == "residual" and max(got, want) <= EIGEN_TOLERANCE:
+            continue
+        absolute = EIGEN_TOLERANCE if leaf in ("error", "omega_spread") or key.startswith("error.") else ABSOLUTE
         if numbers:
-            if not math.isclose(got, want, rel_tol=relative, abs_tol=ABSOLUTE):
+            if not math.isclose(got, want, rel_tol=relative, abs_tol=absolute):
                 found.append(f"{key}: {got!r}, before {want!r} (relative {abs(got - want) / max(abs(want), 1e-300):.1e})")
         elif got != want:
             found.append(f"{key}: {got!r}, before {want!r}")
