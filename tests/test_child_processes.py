@@ -44,7 +44,12 @@ def test_a_child_does_not_see_the_mpi_job(monkeypatch):
     monkeypatch.setenv("PMIX_RANK", "0")
     assert Call(os.getenv, "OMPI_COMM_WORLD_RANK").result() is None
     assert Call(os.getenv, "PMIX_RANK").result() is None
-    assert Call(os.sched_getaffinity, 0).result() == set(range(os.cpu_count()))
+    bound = os.sched_getaffinity(0)
+    try:
+        os.sched_setaffinity(0, {min(bound)})  # as mpirun binds a rank
+        assert Call(os.sched_getaffinity, 0).result() >= bound  # every core this process may use, not one
+    finally:
+        os.sched_setaffinity(0, bound)
 
 
 def test_the_mpi_job_variables_are_left_out_of_a_childs_environment():

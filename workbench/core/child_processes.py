@@ -34,8 +34,12 @@ def outside_mpi_job(environment: Mapping[str, str]) -> dict[str, str]:
 
 
 def every_core() -> None:
-    """In a child, before its program starts: let it run on every core."""
-    os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    """In a child, before its program starts: let it run on every core (where a cpuset does not hold them all, it
+    keeps the affinity it inherited: a failure here would stop the child from starting)."""
+    try:
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    except OSError:
+        pass
 
 
 def spare_core(comm: MPI.Comm) -> bool:

@@ -32,6 +32,7 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
+from workbench.core.child_processes import Call
 from workbench.core.failures import InputError
 from workbench.fem import compat
 
@@ -187,7 +188,7 @@ class RunOutput:
         self._histories: list[History] = []
         self._deferred: list[DeferredOutput] = []
         self._background: list[tuple[str, Background]] = []  # (name, what runs) of start_background, not collected yet
-        self._children: list[Background] = []  # of track_child
+        self._children: list[Call] = []  # of track_child
         self.warnings: list[str] = []  # what a run did otherwise than asked (summary.json's ``warnings``)
 
     def path(self, name: str) -> Path:
@@ -236,7 +237,7 @@ class RunOutput:
         if running is not None:
             self._background.append((name, running))
 
-    def track_child(self, child: Background) -> None:
+    def track_child(self, child: Call) -> None:
         """A child process the study will collect itself (its 1D reference), to be stopped if the run fails."""
         self._children.append(child)
 
