@@ -84,9 +84,11 @@ def test_the_estimate_is_close_to_the_mesh_the_workbench_builds(scene, sets):
 @pytest.mark.fast
 def test_the_rules_it_repeats_are_the_builders_rules():
     """The automatic mesh size, the automatic layered mesh, the rim grading and the mixed form's ν, which cost.py
-    repeats so as not to import gmsh and DOLFINx."""
+    repeats so as not to import gmsh and DOLFINx, and the liquid's automatic degree it derives from that size."""
     from geometry import layered_shell, open_shell
     from geometry.shell import default_mesh_size
+    from workbench.core.liquid_degrees import sector_harmonics
+    from workbench.core.model import resolve
     from workbench.fem import liquid_shapes
     from workbench.solvers import mixed
 
@@ -96,13 +98,10 @@ def test_the_rules_it_repeats_are_the_builders_rules():
                                                                       layered_shell.LAYERED_MESH_SIZE)
     assert cost.GRADING_DISTANCE == open_shell.GRADING_DISTANCE
     assert cost.MIXED_FROM_POISSON == mixed.MIXED_FROM_POISSON
-    assert cost.LIQUID_MAX_AUTOMATIC_DEGREE == liquid_shapes.MAX_AUTOMATIC_DEGREE
     for sets in ([], ["geometry.mesh_size=3e-7"], ["liquid.max_degree=5"], ["geometry.sector='full'"]):
         scene = load_scene(RUNS / "modes.toml", ["liquid.density=1000", *sets])
-        g = scene.geometry
-        h = g.mesh_size / g.inner_radius if g.mesh_size else default_mesh_size(scene.outer_ratio)
-        degree = scene.liquid.max_degree or liquid_shapes.automatic_max_degree(scene.outer_ratio, h)
-        assert cost.liquid_shape_terms(scene) == len(liquid_shapes.sector_harmonics(g.sector, degree)), sets
+        degree = liquid_shapes.max_degree(resolve(scene))
+        assert cost.liquid_shape_terms(scene) == len(sector_harmonics(scene.geometry.sector, degree)), sets
 
 
 @pytest.mark.fast

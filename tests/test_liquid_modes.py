@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import REPO, run_in_process, summaries_serial_and_two_ranks
-from workbench.fem import liquid_shapes
+from workbench.core import liquid_degrees
 from workbench.references import sphere_modes
 
 MODES = REPO / "runs" / "modes.toml"
@@ -36,8 +36,8 @@ def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path
     """The octant holds the even degrees: n = 0, 2, 4, 6 in water within the acceptance's 0.2 % of the exact
     liquid-loaded roots at h = 0.06 R_I (measured 8.0e-7, 3.4e-6, 7.7e-5 and 5.8e-4; each asserted at about ten
     times, n = 6 at the 0.2 %). The liquid lowers them 2.6-6.8 times, so a missing or misweighted added mass
-    (a wrong 1/(n + 1), the octant's copies) is far outside these bounds. The degree the mesh resolves (16) is
-    stated, and the inertia count below the breathing mode includes the added mass: the two n = 2 modes."""
+    (a wrong 1/(n + 1), the octant's copies) is far outside these bounds. The automatic degree (47, the most
+    whose terms number at most 300) is stated, and the inertia count below the breathing mode includes the added mass: the two n = 2 modes."""
     summary = run_in_process(tmp_path, [*WATER, "geometry.mesh_size=6e-8", "study.modes=20"], MODES)
     errors, lowest = _spheroidal_errors(summary), _lowest_spheroidal(summary)
     for degree, bound in ((0, 1e-5), (2, 4e-5), (4, 8e-4), (6, 2e-3)):
@@ -46,7 +46,7 @@ def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path
         verified("liquid-modes", "thesis shell in water (octant), h = 0.06 R_I", f"lowest n = {degree} omega gamma",
                  omega, exact, "exact liquid-loaded frequency equation", bound)
     results = summary["results"]
-    assert results["liquid_max_degree"] == liquid_shapes.automatic_max_degree(RATIO, 0.06)
+    assert results["liquid_max_degree"] == liquid_degrees.automatic_max_degree(RATIO, 0.06, "octant")
     assert results["modes_below_breathing"] == 2
     assert summary["error"]["bubble_linear"]["breathing_frequency"] < 1e-5
 

@@ -67,6 +67,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from workbench.core import liquid_degrees
 from workbench.core.scene import Scene
 from workbench.core.schema import error
 from workbench.references import breathing
@@ -107,25 +108,24 @@ TIME_STEPPING_FACTOR = 1.9
 #: its QR; 116-124 kB measured); per inner-face point: the collapse's degree fit (289 columns; 3.8-4 kB).
 MODE_BASIS_BYTES_PER_POINT = 125e3
 DEGREE_FIT_BYTES_PER_POINT = 4.5e3
-#: Per DOF and rank-one term of the liquid's shape added mass in the modes study (workbench.fem.liquid_shapes):
-#: the harmonics' load vectors, their solves kept for the Woodbury identity, and the inertia count's solves.
+#: Per DOF and rank-one term of the liquid's shape added mass in the modes and collapse studies
+#: (workbench.fem.liquid_shapes): the harmonics' load vectors, their solves kept for the Woodbury identity, and
+#: the modal inertia count's solves.
 LIQUID_SHAPE_BYTES_PER_DOF_TERM = 24.0
-#: workbench.fem.liquid_shapes.MAX_AUTOMATIC_DEGREE, repeated so as not to import DOLFINx.
-LIQUID_MAX_AUTOMATIC_DEGREE = 16
 
 
 def liquid_shape_terms(scene: Scene) -> int:
-    """The rank-one terms of the liquid's shape added mass (workbench.fem.liquid_shapes' rules, repeated)."""
+    """The rank-one terms of the liquid's shape added mass (workbench.core.liquid_degrees' rules)."""
     g = scene.geometry
     ratio = scene.outer_ratio
     degree = scene.liquid.max_degree
     if not degree:
         h = g.mesh_size / g.inner_radius if g.mesh_size else min(AUTOMATIC_SIZE_THICKNESSES * (ratio - 1.0),
                                                                    AUTOMATIC_SIZE_CAP)
-        degree = max(1, min(LIQUID_MAX_AUTOMATIC_DEGREE, int(math.pi * ratio / h)))
-    if g.sector == "full":
-        return (degree + 1) ** 2 - 1
-    return sum(n // 2 + 1 for n in range(2, degree + 1, 2))
+        degree = liquid_degrees.automatic_max_degree(ratio, h, g.sector)
+    return len(liquid_degrees.sector_harmonics(g.sector, degree))
+
+
 #: The estimate over the fit, so that every measured run is below it.
 MEMORY_MARGIN = 1.25
 
@@ -201,7 +201,7 @@ def estimate(scene: Scene, meshed: bool = True) -> Cost:
             solve += MODE_BASIS_BYTES_PER_POINT * mesh.outer_points
         if kind == "collapse":
             solve += DEGREE_FIT_BYTES_PER_POINT * mesh.inner_points
-        if kind == "modes" and scene.liquid is not None:
+        if kind in ("modes", "collapse") and scene.liquid is not None:
             solve += LIQUID_SHAPE_BYTES_PER_DOF_TERM * dofs * liquid_shape_terms(scene)
         memory = BASE_MEMORY + MEMORY_MARGIN * max(MESH_BYTES_PER_CELL * mesh.cells, solve)
         return Cost(_whole(mesh.cells), _whole(dofs), _whole(memory), steps)

@@ -204,10 +204,11 @@ ROWS_AFTER_STUDY: tuple[Field, ...] = (
           doc="polytropic exponent κ of the gas (1 isothermal, 1.4 adiabatic air)"),
     field("liquid.density", float, "kg/m^3", REQUIRED, gt(0), doc="density ρ_L of the liquid"),
     field("liquid.viscosity", float, "Pa s", 0.0, ge(0), doc="dynamic viscosity μ_L of the liquid"),
-    field("liquid.max_degree", int, "1", 0, ge(0), le(32),
-          doc="modes study: the liquid's added mass of the shapes of degree 1..N on the outer face (linear potential "
-              "flow, ρ_L R_O/(n + 1) per area); `0`: automatic, N = min(16, π R_O/h) for element size h. The dynamic "
-              "studies' liquid loads the breathing (n = 0) motion only"),
+    field("liquid.max_degree", int, "1", 0, ge(0), le(64),
+          doc="modes, collapse: the liquid's added mass of the shapes of degree 1..N on the outer face (linear "
+              "potential flow, ρ_L R_O/(n + 1) per area, on top of the breathing motion's Rayleigh-Plesset pressure); "
+              "`0`: automatic, every degree the mesh resolves, N = π R_O/h for element size h, lowered until the "
+              "terms number at most 300 (N = 16 on a full shell)"),
     field("surface_tension.inner", float, "N/m", 0.0, ge(0), doc="surface tension γ_1 of the inner (gas-shell) interface"),
     field("surface_tension.outer", float, "N/m", 0.0, ge(0), doc="surface tension γ_2 of the outer (shell-liquid) interface"),
     field("ultrasound.amplitude", float, "Pa", REQUIRED, ge(0), doc="acoustic pressure amplitude P_A"),

@@ -10,6 +10,10 @@ the sparse part, so GMRES converges in one iteration per rank-one term.
 
 from __future__ import annotations
 
+from typing import Callable
+
+import numpy as np
+import scipy.linalg
 from petsc4py import PETSc
 
 from forms.volume import unit_pressure_load
@@ -86,3 +90,69 @@ def configure_low_rank_ksp(ksp: PETSc.KSP, linear_solver) -> None:
     linear_solver.configure(ksp)
     ksp.setType("gmres")
     ksp.setTolerances(rtol=_KSP_RTOL, atol=0.0, max_it=50)
+
+
+class WoodburyInverse:
+    """PC context: (A + sum_k d_k b_k b_k^T)^-1 by the Woodbury identity on a direct factorisation of A, exact in
+    one application. Set-up: Z = A^-1 B (one solve with k right-hand sides) and the k x k matrix D^-1 + B^T Z; each
+    application: one solve, the k products B^T y and a k x k solve. B and Z are kept as dense arrays of this
+    rank's entries, their products summed over the ranks. (GMRES preconditioned by the factorisation of A alone,
+    exact in k + 1 iterations in exact arithmetic, stalls when the terms are large, as the liquid's added mass
+    is: 46 times the shell's own for the breathing motion.)
+
+    ``configure(ksp)`` makes ``ksp`` a direct solve of A. With ``pairs`` a list the factorisation is made here,
+    once; with ``pairs`` a callable (giving the current pairs), PETSc's set-up of the PC, whenever A has changed,
+    refactors A and takes the pairs then."""
+
+    def __init__(self, A: PETSc.Mat, configure: Callable[[PETSc.KSP], None], pairs):
+        self.comm = A.getComm().tompi4py()
+        self.ksp = PETSc.KSP().create(A.getComm())
+        self.ksp.setOperators(A)
+        configure(self.ksp)
+        self.B = None
+        self._pairs = pairs
+        if not callable(pairs):
+            self._factor(pairs)
+
+    def _factor(self, pairs: list[tuple[float, PETSc.Vec]]) -> None:
+        self.ksp.setUp()
+        pairs = [(d, b) for d, b in pairs if d != 0.0]
+        self.B = np.column_stack([b.getArray(readonly=True) for _, b in pairs]) if pairs else None
+        if pairs:
+            self.Z = self._solve_columns([b for _, b in pairs])
+            capacitance = np.diag([1.0 / d for d, _ in pairs]) + self.comm.allreduce(self.B.T @ self.Z)
+            self.factor = scipy.linalg.lu_factor(capacitance)
+
+    def _solve_columns(self, vectors: list[PETSc.Vec]) -> np.ndarray:
+        """A^-1 [b_1 ... b_k] as this rank's rows: one multi-right-hand-side solve of the factorisation (a direct
+        solver), else one solve a column."""
+        pc = self.ksp.getPC()
+        if self.ksp.getType() == "preonly" and pc.getType() in ("lu", "cholesky"):
+            sizes = (vectors[0].getSizes(), (None, len(vectors)))
+            B = PETSc.Mat().createDense(sizes, array=np.asfortranarray(self.B), comm=self.ksp.getComm())
+            X = B.duplicate()
+            pc.getFactorMatrix().matSolve(B, X)
+            columns = X.getDenseArray().copy()
+            B.destroy()
+            X.destroy()
+            return columns
+        z = vectors[0].duplicate()
+        columns = []
+        for b in vectors:
+            self.ksp.solve(b, z)
+            columns.append(z.getArray(readonly=True).copy())
+        z.destroy()
+        return np.column_stack(columns)
+
+    def setUp(self, pc: PETSc.PC) -> None:
+        if callable(self._pairs):
+            self._factor(self._pairs())
+
+    def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        self.ksp.solve(x, y)
+        if self.B is not None:
+            values = y.getArray()
+            values -= self.Z @ scipy.linalg.lu_solve(self.factor, self.comm.allreduce(self.B.T @ values))
+
+    def destroy(self, pc: PETSc.PC | None = None) -> None:
+        self.ksp.destroy()

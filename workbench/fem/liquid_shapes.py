@@ -16,32 +16,23 @@ reference sphere), viscous boundary layers and the liquid's compressibility (rad
 
 from __future__ import annotations
 
-import math
-
 from petsc4py import PETSc
 
 from forms.volume import weighted_pressure_load
+from geometry.shell import default_mesh_size
+from workbench.core.liquid_degrees import automatic_max_degree, sector_harmonics
+from workbench.core.model import Model
 from workbench.fem import compat
 from workbench.fem.discretisation import Discretisation
 from workbench.post.modeshapes import real_harmonics
 
-#: The automatic max_degree: degrees up to pi R_O / h (two P2 elements a wavelength), at most this.
-MAX_AUTOMATIC_DEGREE = 16
 
-
-def automatic_max_degree(outer_ratio: float, mesh_size: float) -> int:
-    """The highest degree a mesh of element size ``mesh_size`` (units R_I) resolves on the outer face, capped."""
-    return max(1, min(MAX_AUTOMATIC_DEGREE, int(math.pi * outer_ratio / mesh_size)))
-
-
-def sector_harmonics(sector: str, max_degree: int) -> list[tuple[int, int]]:
-    """The (n, m), 1 <= n <= max_degree, whose shapes the sector holds: all on the full shell, the even ones
-    (n, m even, m >= 0) on the octant."""
-    if sector == "full":
-        return [(n, m) for n in range(1, max_degree + 1) for m in range(-n, n + 1)]
-    if sector == "octant":
-        return [(n, m) for n in range(2, max_degree + 1, 2) for m in range(0, n + 1, 2)]
-    raise ValueError(f"the liquid's shape added mass needs a closed shell (octant or full), not {sector!r}")
+def max_degree(model: Model) -> int:
+    """liquid.max_degree, or every degree the scene's mesh resolves on the outer face (automatic_max_degree)."""
+    if model.effects.liquid.max_degree:
+        return model.effects.liquid.max_degree
+    ratio = model.geometry.outer_ratio
+    return automatic_max_degree(ratio, model.geometry.mesh_size or default_mesh_size(ratio), model.geometry.sector)
 
 
 def shape_added_mass(disc: Discretisation, density_ratio: float, outer_radius: float,
@@ -51,7 +42,7 @@ def shape_added_mass(disc: Discretisation, density_ratio: float, outer_radius: f
     space = compat.scalar_space(disc.shell.mesh, "Lagrange", disc.degree)
     weight = compat.function(space, "harmonic")
     form = compat.compile_form(weighted_pressure_load(disc.ctx, "outer", weight))
-    values, _ = real_harmonics(space.tabulate_dof_coordinates(), max_degree)
+    values, _ = real_harmonics(space.tabulate_dof_coordinates(), max_degree, with_gradients=False)
     pairs = []
     for n, m in sector_harmonics(disc.shell.sector, max_degree):
         weight.x.array[:] = values[:, n * n + n + m]

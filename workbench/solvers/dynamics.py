@@ -55,7 +55,7 @@ from forms import residual
 from forms.inertia import Inertia
 from workbench.core.failures import StudyFailure
 from workbench.fem import compat
-from workbench.fem.coupling import GlobalCoupling, LowRankOperator, configure_low_rank_ksp
+from workbench.fem.coupling import GlobalCoupling, LowRankOperator, WoodburyInverse
 from workbench.fem.discretisation import Discretisation
 from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
 from workbench.solvers.prefixes import unique_prefix
@@ -146,12 +146,18 @@ class Elastodynamics:
     """TSALPHA2 on the declared terms plus inertia, from a given displacement at rest."""
 
     def __init__(self, disc: Discretisation, terms: tuple, settings: DynamicsSettings, timings: Timings,
-                 rate_terms: Callable[[object, object], tuple] | None = None):
+                 rate_terms: Callable[[object, object], tuple] | None = None,
+                 added_mass: list[tuple[float, PETSc.Vec]] = ()):
         """``rate_terms(velocity, acceleration)`` builds the terms that need u_t or u_tt (liquid, viscosity).
 
         Volume-coupled terms among them (gas, liquid; workbench.fem.coupling) are
         updated before each residual and add their rank-one parts to the
-        Jacobian, solved by GMRES on the LU of the sparse part."""
+        Jacobian. ``added_mass``: fixed (c, b) pairs of a mass sum c b b^T that
+        no form carries (the liquid's added mass of the shapes,
+        workbench.fem.liquid_shapes): the residual gains sum c (b . u_tt) b.
+        With either, the Jacobian is the sparse matrix plus those rank-one
+        terms, solved exactly by the Woodbury identity on the sparse part's
+        factorisation (workbench.fem.coupling.WoodburyInverse)."""
         self.disc = disc
         self.settings = settings
         self.timings = timings
@@ -171,6 +177,7 @@ class Elastodynamics:
         if not viscous.empty():
             jacobian += self._shift_v * viscous
         self.coupling = GlobalCoupling(self.terms, disc)
+        self.added_mass = list(added_mass)
         self._residual = compat.compile_form(form)
         self._jacobian = compat.compile_form(jacobian)
         self.kinetic = compat.compile_form(self.inertia.kinetic_energy(disc.ctx, self.velocity))
@@ -199,7 +206,7 @@ class Elastodynamics:
         options.setValue(f"{prefix}snes_linesearch_type", s.newton.line_search)
         ts.setType("alpha2")
         ts.setI2Function(self._assemble_residual, self._b)
-        if self.coupling:
+        if self._low_rank:
             self._operator = LowRankOperator(self._A)
             ts.setI2Jacobian(self._assemble_jacobian, self._operator.as_matrix(), self._A)
         else:
@@ -216,14 +223,31 @@ class Elastodynamics:
             snes.setConvergenceTest(self._converged)
         ts.setFromOptions()
         ksp = snes.getKSP()
-        if self.coupling:
-            configure_low_rank_ksp(ksp, s.newton.linear_solver)
+        if self._low_rank:
+            self._configure_woodbury(ksp)
         else:
             symmetric = all(getattr(term, "symmetric_tangent", False) for term in self.terms)
             if symmetric:
                 self._A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
             s.newton.linear_solver.configure(ksp, self.u.function_space, self.disc.bcs, symmetric=symmetric)
         return ts
+
+    @property
+    def _low_rank(self) -> bool:
+        return bool(self.coupling) or bool(self.added_mass)
+
+    def _configure_woodbury(self, ksp: PETSc.KSP) -> None:
+        """The Jacobian's inverse by Woodbury on the scene's solver of the sparse part: exact in one application
+        for a direct solver (preonly), a preconditioner of GMRES on the whole operator for an iterative one."""
+        solver = self.settings.newton.linear_solver
+        direct = solver.name in ("mumps", "superlu_dist")
+        self._inverse = WoodburyInverse(self._A, lambda inner: solver.configure(inner, self.u.function_space, self.disc.bcs),
+                                        lambda: self._operator.pairs)
+        ksp.setType("preonly" if direct else "gmres")
+        if not direct:
+            ksp.setTolerances(rtol=solver.rtol, atol=0.0, max_it=50)
+        ksp.getPC().setType(PETSc.PC.Type.PYTHON)
+        ksp.getPC().setPythonContext(self._inverse)
 
     def _start_solve(self, snes, X: PETSc.Vec) -> None:
         """Before each SNES solve: a new Jacobian where the shift changes, at TS's two start-up half steps of
@@ -269,6 +293,8 @@ class Elastodynamics:
         if self.coupling:
             self.coupling.update(t)
         compat.assemble_residual(F, self._residual, self._jacobian, self.disc.bcs, U)
+        for c, b in self.added_mass:
+            F.axpy(c * b.dot(A), b)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
 
@@ -284,9 +310,11 @@ class Elastodynamics:
         self._shift_a.value = shift_a
         self._shift_v.value = shift_v
         compat.assemble_jacobian(P, self._jacobian, self.disc.bcs)
-        if self.coupling:
-            self.coupling.update(t)
-            self._operator.pairs = self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
+        if self._low_rank:
+            if self.coupling:
+                self.coupling.update(t)
+            self._operator.pairs = (self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
+                                    + [(shift_a * c, b) for c, b in self.added_mass])
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
 
@@ -309,7 +337,7 @@ class Elastodynamics:
         self._sync(U, V, self.acceleration_state)
         self._shift_a.value = self._startup_shift
         compat.assemble_jacobian(self._A, self._jacobian, self.disc.bcs)
-        if self.coupling:
+        if self._low_rank:
             self._operator.pairs = []  # the start-up operator is the sparse part alone, as in _startup_residual
         self.ts.setTimeStep(state.time_step)
 

@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
 from workbench.core.failures import StudyFailure
-from workbench.fem.coupling import LowRankOperator
+from workbench.fem.coupling import LowRankOperator, WoodburyInverse
 
 
 def _direct(ksp: PETSc.KSP, factorisation: str) -> PETSc.PC:
@@ -36,41 +35,6 @@ def _transpose(K: PETSc.Mat) -> PETSc.Mat:
 
 class EigenError(StudyFailure):
     """SLEPc did not converge the requested eigenpairs."""
-
-
-class _WoodburyInverse:
-    """PC context: (A + sum_k d_k b_k b_k^T)^-1 by the Woodbury identity on A's LU factorisation, exact in one
-    application. Set-up: one solve per rank-one term (Z = A^-1 B) and the k x k matrix D^-1 + B^T Z; each
-    application: one solve, the k products B^T y and a k x k solve. B and Z are kept as dense arrays of this
-    rank's entries, their products summed over the ranks."""
-
-    def __init__(self, A: PETSc.Mat, pairs: list[tuple[float, PETSc.Vec]]):
-        self.comm = A.getComm().tompi4py()
-        self.ksp = PETSc.KSP().create(A.getComm())
-        self.ksp.setOperators(A)
-        _direct(self.ksp, "lu")
-        self.ksp.setUp()
-        pairs = [(d, b) for d, b in pairs if d != 0.0]
-        self.B = np.column_stack([b.getArray(readonly=True) for _, b in pairs]) if pairs else None
-        if pairs:
-            z = pairs[0][1].duplicate()
-            columns = []
-            for _, b in pairs:
-                self.ksp.solve(b, z)
-                columns.append(z.getArray(readonly=True).copy())
-            z.destroy()
-            self.Z = np.column_stack(columns)
-            capacitance = np.diag([1.0 / d for d, _ in pairs]) + self.comm.allreduce(self.B.T @ self.Z)
-            self.factor = scipy.linalg.lu_factor(capacitance)
-
-    def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
-        self.ksp.solve(x, y)
-        if self.B is not None:
-            values = y.getArray()
-            values -= self.Z @ scipy.linalg.lu_solve(self.factor, self.comm.allreduce(self.B.T @ values))
-
-    def destroy(self) -> None:
-        self.ksp.destroy()
 
 
 @dataclass(frozen=True)
@@ -93,9 +57,7 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
     stiffness and mass (gas, liquid added mass; workbench.fem.coupling). With any,
     the operators are shell matrices and each shift-invert solve is exact, by the
     Woodbury identity on the LU factorisation of the sparse K - sigma M
-    (_WoodburyInverse). (GMRES preconditioned by that LU, exact in k + 1
-    iterations in exact arithmetic, stalls when the terms are large, as the
-    liquid's added mass is: 46 times the shell's own for the breathing motion.)
+    (workbench.fem.coupling.WoodburyInverse).
     """
     if not target > 0:
         raise ValueError(f"the shift-invert target omega^2 must be positive, got {target}")
@@ -121,7 +83,8 @@ def solve_eigenproblem(K: PETSc.Mat, M: PETSc.Mat, target: float, count: int, sy
         shifted = K.duplicate(copy=True)
         shifted.axpy(-target, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         st.setMatMode(SLEPc.ST.MatMode.SHELL)
-        inverse = _WoodburyInverse(shifted, list(low_rank_K) + [(-target * c, b) for c, b in low_rank_M])
+        inverse = WoodburyInverse(shifted, lambda ksp: _direct(ksp, "lu"),
+                                  list(low_rank_K) + [(-target * c, b) for c, b in low_rank_M])
         ksp = st.getKSP()
         ksp.setType("preonly")
         ksp.getPC().setType(PETSc.PC.Type.PYTHON)

@@ -31,7 +31,7 @@ from workbench.core.results import relative_errors
 from workbench.core.scene import Scene
 from workbench.core.schema import field
 from workbench.core.spherical import bubble_reference, rest_displacements
-from workbench.fem import compat, effects
+from workbench.fem import compat, effects, liquid_shapes
 from workbench.fem.fields import FieldWriter
 from workbench.fem.problem import ShellProblem, build, dynamics_settings
 from workbench.post import nonspherical, plots, renders
@@ -139,6 +139,19 @@ class ReferenceMotion:
         return motion
 
 
+def shape_added_mass(model: Model, problem: ShellProblem, log) -> list:
+    """The liquid's added mass of the shapes of degree 1..liquid_shapes.max_degree, about the released state's
+    outer face (on top of the breathing motion's Rayleigh-Plesset pressure, forms.liquid.Liquid)."""
+    start = time.perf_counter()
+    degree = liquid_shapes.max_degree(model)
+    radius = model.geometry.outer_ratio + problem.measures.radial_profile()["outer_radial_displacement"]
+    pairs = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio, radius, degree)
+    problem.timings.compile += time.perf_counter() - start
+    log(f"liquid: added mass of the shapes of degree 1..{degree} on the outer face ({len(pairs)} rank-one terms of "
+        f"the mass beside the breathing motion's; one solve each after every Jacobian factorisation)")
+    return pairs
+
+
 def run(scene: Scene, out: RunOutput) -> dict:
     """The collapse study; returns its part of summary.json."""
     model = resolve(scene)
@@ -168,10 +181,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     settings = dynamics_settings(model.numerics, dt, end)
     rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(model.effects, disc, velocity, acceleration)) \
         if model.effects.active else None
-    if model.effects.liquid:
-        log("note: the liquid loads the breathing motion (its volume) only: shapes of degree n >= 1 move without "
-            "their added mass rho_L R_O/(n + 1) here (the modes study carries it)")
-    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms)
+    added_mass = shape_added_mass(model, problem, log) if model.effects.liquid else []
+    dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms,
+                              added_mass=added_mass)
     writer = FieldWriter(disc, problem.material, out.directory, warn=out.warn) if scene.output.fields else None
     recorder = CollapseRecorder(out.history(), problem, dynamics, model, Snapshots(writer, scene.output.snapshot_every))
     history = recorder.history
@@ -259,6 +271,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "time_step": dt,
         **newton,
     }
+    if model.effects.liquid:
+        results["liquid_max_degree"] = liquid_shapes.max_degree(model)
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
         reference, error = bubble_comparison(scene, model, bubble, root, results, linear, t, inner, log)

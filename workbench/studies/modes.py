@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import time
 
-from geometry.shell import default_mesh_size
 from workbench.core import checks
 from workbench.core.ladder import P1_STRAIGHT, P2_CURVED, P2_STRAIGHT, Family, H, Ladder, vary
 from workbench.core.model import Model, resolve
@@ -58,17 +57,9 @@ def target_omega(model: Model) -> float:
     return breathing.membrane_frequency(model.geometry.outer_ratio, model.material.poisson_ratio)
 
 
-def liquid_max_degree(model: Model) -> int:
-    """liquid.max_degree, or the degree the mesh resolves on the outer face (liquid_shapes.automatic_max_degree)."""
-    if model.effects.liquid.max_degree:
-        return model.effects.liquid.max_degree
-    ratio = model.geometry.outer_ratio
-    return liquid_shapes.automatic_max_degree(ratio, model.geometry.mesh_size or default_mesh_size(ratio))
-
-
 def effect_rank_one(model: Model, problem: ShellProblem, log) -> tuple[list, list]:
     """Rank-one parts of the modal stiffness (gas) and mass (the liquid's added mass: the breathing motion's
-    Rayleigh-Plesset term and the shapes' potential flow, degrees 1..liquid_max_degree) at the current state."""
+    Rayleigh-Plesset term and the shapes' potential flow, degrees 1..liquid_shapes.max_degree) at the current state."""
     stiffness = problem.coupling.rank_one() if problem.coupling else []
     mass = []
     if model.effects.liquid:
@@ -76,7 +67,7 @@ def effect_rank_one(model: Model, problem: ShellProblem, log) -> tuple[list, lis
         term = effects.liquid_term(model.effects, problem.disc, *at_rest)
         liquid = GlobalCoupling((term,), problem.disc)
         liquid.update()
-        degree = liquid_max_degree(model)
+        degree = liquid_shapes.max_degree(model)
         shapes = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio,
                                                 term.radius(liquid.values), degree)
         mass = liquid.rank_one(stiffness=0.0, mass=1.0) + shapes
@@ -188,7 +179,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         "mode_groups": [_with_exact(group, model) for group in group_modes(modes)],
     }
     if model.effects.liquid:
-        results["liquid_max_degree"] = liquid_max_degree(model)
+        results["liquid_max_degree"] = liquid_shapes.max_degree(model)
     if prestressed:
         unstable = count_below(K, M, -1e-6 * omega_exact ** 2, symmetrize=True, low_rank_K=low_rank_K) - pressure_negatives
         results["stable"] = unstable == 0
