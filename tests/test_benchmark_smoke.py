@@ -22,6 +22,7 @@ CASES = [  # script, extra arguments, the tables it writes
     pytest.param("headline", [], ["headline"], id="headline"),
     pytest.param("volume_control", [], ["volume_control"], id="volume_control"),
     pytest.param("incompressible", [], ["incompressible"], id="incompressible"),
+    pytest.param("liquid_shapes", [], ["liquid_shapes"], id="liquid_shapes"),
     pytest.param("scaling", [], ["scaling"], marks=pytest.mark.mpi, id="scaling"),
     pytest.param("scaling", ["--assembly-size", "0.25"], ["scaling_assembly"], marks=pytest.mark.mpi,
                  id="scaling-assembly"),

@@ -62,12 +62,13 @@ def _period_in_water(added_mass: bool) -> tuple[float, float]:
     return 2 * (crossings[1] - crossings[0]), period
 
 
-def test_a_shape_in_water_oscillates_at_the_exact_liquid_loaded_frequency():
+def test_a_shape_in_water_oscillates_at_the_exact_liquid_loaded_frequency(verified):
     """The 3D period within 0.3 % of the exact one (measured 8.8e-4 at h = 0.1 R_I; the time step's own error,
     (omega dt)^2/24 at 60 steps a period, is 5e-4). Without the added mass the same shape oscillates 3.4 times
     faster (the liquid's mass is 15 times the shell's for n = 2), so a missing or misweighted term fails by far."""
     measured, exact = _period_in_water(added_mass=True)
-    assert abs(measured / exact - 1.0) < 3e-3, (measured, exact)
+    verified("liquid-modes", "thesis shell in water (octant), h = 0.1 R_I, free motion by TSALPHA2",
+             "period of the lowest n = 2 mode", measured, exact, "exact liquid-loaded frequency equation", 3e-3)
 
 
 def test_without_the_added_mass_the_shape_is_far_faster():
