@@ -39,6 +39,7 @@ def unit_pressure_load(ctx: FormContext, group: str) -> ufl.Form:
     return ufl.dot(current_normal(ctx), ctx.v) * ctx.ds_group(group)
 
 
-def weighted_pressure_load(ctx: FormContext, group: str, weight) -> ufl.Form:
-    """int w cof(F) N . v dA over ``group``: the load of a follower pressure distributed as the scalar field w."""
-    return weight * ufl.dot(current_normal(ctx), ctx.v) * ctx.ds_group(group)
+def weighted_pressure_load(ctx: FormContext, group: str, weight, deformed: bool = True) -> ufl.Form:
+    """int w cof(F) N . v dA over ``group``: the load of a follower pressure distributed as the scalar field w
+    (``deformed=False``: int w N . v dA, on the reference face)."""
+    return weight * ufl.dot(current_normal(ctx) if deformed else ctx.N, ctx.v) * ctx.ds_group(group)

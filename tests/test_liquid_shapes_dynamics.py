@@ -9,13 +9,16 @@ Jacobian its Woodbury inverse, and the period is read from the zero crossings of
 
 from __future__ import annotations
 
+import json
 import math
+import signal
+import subprocess
 
 import numpy as np
 import pytest
 from mpi4py import MPI
 
-from conftest import REPO, summaries_serial_and_two_ranks
+from conftest import REPO, WORKBENCH, command, summaries_serial_and_two_ranks, wait_for_checkpoint
 from forms.material import NeoHookean
 from geometry.shell import build_shell
 from workbench.core import liquid_degrees
@@ -107,3 +110,30 @@ def test_a_full_shell_collapse_in_water_is_the_same_on_two_ranks(tmp_path):
     for key in ("collapse_time", "min_inner_displacement", "max_inner_spread"):
         assert parallel[key] == pytest.approx(serial[key], rel=1e-6), key
     assert serial["liquid_max_degree"] == 16
+
+
+def test_a_killed_collapse_in_water_resumes_to_the_uninterrupted_one(tmp_path, spawn):
+    """SIGKILL after a checkpoint, then --resume: the same collapse time and non-spherical spread as the run that
+    was not interrupted, to 1e-9. Full Newton to round-off (as tests/test_restart.py; the liquid's Jacobian leaves its
+    small convective parts to Newton, which then contracts linearly, so the tolerances are tightened: at the
+    default 1e-9 the two runs differ by 4e-9), so the restart's start-up
+    (the sparse part alone, then the step's Jacobian with the liquid's rank-one terms and the shapes' added mass
+    in the Woodbury solve) must give back the saved acceleration exactly."""
+    sets = ["liquid.density=1000", "geometry.mesh_size=1.5e-7", "study.end_periods=0.35", "output.fields=false",
+            "output.plots=false", "output.checkpoint_every=5", "study.newton_step_tolerance=0", "study.refactor_every=1",
+            "solver.rtol=1e-12", "solver.atol=1e-14"]
+    args = [a for s in sets for a in ("--set", s)]
+    scene = str(REPO / "runs" / "collapse.toml")
+    whole = tmp_path / "whole"
+    assert command(["run", scene, "--out", str(whole), "--quiet", *args]).returncode == 0
+    killed = tmp_path / "killed"
+    process = spawn(WORKBENCH + ["run", scene, "--out", str(killed), "--quiet", *args], stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL)
+    wait_for_checkpoint(killed, 10, process)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    result = command(["run", scene, "--out", str(killed), "--quiet", "--resume", *args])
+    assert result.returncode == 0, result.stderr
+    expected, resumed = (json.loads((out / "summary.json").read_text())["results"] for out in (whole, killed))
+    for key in ("collapse_time", "min_inner_displacement", "max_inner_spread"):
+        assert resumed[key] == pytest.approx(expected[key], rel=1e-9), key

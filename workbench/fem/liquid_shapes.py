@@ -35,13 +35,14 @@ def max_degree(model: Model) -> int:
     return automatic_max_degree(ratio, model.geometry.mesh_size or default_mesh_size(ratio), model.geometry.sector)
 
 
-def shape_added_mass(disc: Discretisation, density_ratio: float, outer_radius: float,
-                     max_degree: int) -> list[tuple[float, PETSc.Vec]]:
+def shape_added_mass(disc: Discretisation, density_ratio: float, outer_radius: float, max_degree: int,
+                     deformed: bool = True) -> list[tuple[float, PETSc.Vec]]:
     """(c, b) pairs of the added mass of degrees 1..max_degree on the outer face of radius ``outer_radius`` (R_I):
-    c = rho_L/rho copies/((n + 1) R_O), b = b_nm with the Dirichlet rows zeroed."""
+    c = rho_L/rho copies/((n + 1) R_O), b = b_nm with the Dirichlet rows zeroed; about the current state, or with
+    ``deformed=False`` about the reference face (b_nm(v) = int Y_nm N . v dA)."""
     space = compat.scalar_space(disc.shell.mesh, "Lagrange", disc.degree)
     weight = compat.function(space, "harmonic")
-    form = compat.compile_form(weighted_pressure_load(disc.ctx, "outer", weight))
+    form = compat.compile_form(weighted_pressure_load(disc.ctx, "outer", weight, deformed))
     values, _ = real_harmonics(space.tabulate_dof_coordinates(), max_degree, with_gradients=False)
     pairs = []
     for n, m in sector_harmonics(disc.shell.sector, max_degree):

@@ -140,12 +140,13 @@ class ReferenceMotion:
 
 
 def shape_added_mass(model: Model, problem: ShellProblem, log) -> list:
-    """The liquid's added mass of the shapes of degree 1..liquid_shapes.max_degree, about the released state's
-    outer face (on top of the breathing motion's Rayleigh-Plesset pressure, forms.liquid.Liquid)."""
+    """The liquid's added mass of the shapes of degree 1..liquid_shapes.max_degree (on top of the breathing motion's
+    Rayleigh-Plesset pressure, forms.liquid.Liquid), about the reference sphere R_O: the state the shell
+    oscillates about, and the same for a run resumed from any step."""
     start = time.perf_counter()
     degree = liquid_shapes.max_degree(model)
-    radius = model.geometry.outer_ratio + problem.measures.radial_profile()["outer_radial_displacement"]
-    pairs = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio, radius, degree)
+    pairs = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio,
+                                           model.geometry.outer_ratio, degree, deformed=False)
     problem.timings.compile += time.perf_counter() - start
     log(f"liquid: added mass of the shapes of degree 1..{degree} on the outer face ({len(pairs)} rank-one terms of "
         f"the mass beside the breathing motion's; one solve each after every Jacobian factorisation)")
