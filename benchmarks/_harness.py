@@ -49,6 +49,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
+def arguments_or_child(doc: str, run_one, ranks: int, ranks_help: str) -> argparse.Namespace | None:
+    """The parsed options of a benchmark with a ``--ranks`` option, or None after running ``run_one(cfg)`` when the
+    process is one of its children (``--one CONFIG_JSON``)."""
+    parser = add_arguments(argparse.ArgumentParser(description=doc.splitlines()[0]))
+    parser.add_argument("--one", help=argparse.SUPPRESS)
+    parser.add_argument("--ranks", type=int, default=ranks, help=ranks_help)
+    args = parser.parse_args()
+    if args.one:
+        run_one(json.loads(args.one))
+        return None
+    return args
+
+
+def run_workbench(cfg: dict, scene: Path, settings: list[str], read):
+    """Child, on every rank: ``workbench run scene --set ...`` (quiet) into a scratch directory all ranks share,
+    removed after. On rank 0 the value of ``read(out)`` read from that directory; None on the other ranks, and on
+    rank 0 after emitting the failure of a run that did not exit 0."""
+    from mpi4py import MPI
+
+    from workbench.core.cli import main
+
+    comm = MPI.COMM_WORLD
+    scratch = Path(comm.bcast(tempfile.mkdtemp(prefix=f"{Path(sys.argv[0]).stem}-") if comm.rank == 0 else None, root=0))
+    try:
+        out = scratch / "out"
+        status = main(["run", str(scene), "--out", str(out), "--quiet", *[a for s in settings for a in ("--set", s)]])
+        if comm.rank != 0:
+            return None
+        if status != 0:
+            emit({**cfg, "status": "failed", "reason": f"workbench run exited with {status}"})
+            return None
+        return read(out)
+    finally:
+        comm.barrier()
+        if comm.rank == 0:
+            shutil.rmtree(scratch, ignore_errors=True)
+
+
 def out_dir(args: argparse.Namespace) -> Path:
     return args.out or (SMOKE if args.smoke else DOCS)
 
@@ -347,6 +385,15 @@ def write_tables(directory: Path, name: str, title: str, tables: list[tuple[str,
                                                       "total_wall_s": total_s, "cores": os.cpu_count(), **data}))
     write_atomic(directory / "README.md", index_markdown(directory))
     return directory / f"{name}.md"
+
+
+def report(args, name: str, title: str, columns: list[str], rows: list[list[str]], notes: list[str], records: list,
+           start_s: float) -> None:
+    """Print one table and its notes, and write them with the records (write_tables, section "Notes")."""
+    print(text_table(columns, rows) + "\n\n" + "\n".join(notes))
+    path = write_tables(out_dir(args), name, title, [("", columns, rows)], {"Notes": notes},
+                        {"columns": columns, "rows": rows, "records": records}, total_s=time.perf_counter() - start_s)
+    print(f"\nwrote {path} and its .json")
 
 
 def index_markdown(directory: Path) -> str:

@@ -15,11 +15,8 @@ polled every 0.25 s. The table goes to docs/benchmarks/full_shell.md.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -34,28 +31,17 @@ MEMORY_LIMIT_MIB = 20000.0
 
 def run_one(cfg: dict) -> None:
     """Child: one run of the scene with ``cfg``'s sector; emits its summary's numbers."""
-    from mpi4py import MPI
 
-    from workbench.core.cli import main
-
-    comm = MPI.COMM_WORLD
-    scratch = Path(comm.bcast(tempfile.mkdtemp(prefix="full-shell-") if comm.rank == 0 else None, root=0))
-    try:
-        out = scratch / "out"  # one directory for all ranks
-        settings = [f"geometry.sector={cfg['sector']}", "output.renders=false", *cfg["extra"]]
-        status = main(["run", str(SCENE), "--out", str(out), "--quiet", *[a for s in settings for a in ("--set", s)]])
-        if comm.rank != 0:
-            return
-        if status != 0:
-            harness.emit({**cfg, "status": "failed", "reason": f"workbench run exited with {status}"})
-            return
-        summary = json.loads((out / "summary.json").read_text())
+    def read(out: Path) -> tuple[dict, list[int]]:
         with open(out / "history.csv", newline="") as handle:
             its = [int(row["newton_iterations"]) for row in csv.DictReader(handle)][1:]
-    finally:
-        comm.barrier()
-        if comm.rank == 0:
-            shutil.rmtree(scratch, ignore_errors=True)
+        return json.loads((out / "summary.json").read_text()), its
+
+    settings = [f"geometry.sector={cfg['sector']}", "output.renders=false", *cfg["extra"]]
+    found = harness.run_workbench(cfg, SCENE, settings, read)
+    if found is None:
+        return
+    summary, its = found
     timing = summary["timing"]
     harness.emit({**cfg, "status": "ok", "dofs": summary["dofs"], "steps": summary["results"]["steps"],
                   "steps_s": timing["steps"]["wall"], "newton_per_step": sum(its) / len(its),
@@ -65,12 +51,8 @@ def run_one(cfg: dict) -> None:
 
 
 def main() -> None:
-    parser = harness.add_arguments(argparse.ArgumentParser(description=__doc__.splitlines()[0]))
-    parser.add_argument("--one", help=argparse.SUPPRESS)
-    parser.add_argument("--ranks", type=int, default=2, help="ranks of the parallel rows (the machine's cores)")
-    args = parser.parse_args()
-    if args.one:
-        run_one(json.loads(args.one))
+    args = harness.arguments_or_child(__doc__, run_one, 2, "ranks of the parallel rows (the machine's cores)")
+    if args is None:
         return
     start_all = time.perf_counter()
     extra = ["geometry.mesh_size=2e-7", "study.end_periods=0.3"] if args.smoke else []
@@ -96,12 +78,7 @@ def main() -> None:
              "renders off, fields on; CPU s: rank 0's; peak memory: the process tree's (all ranks and mpirun).",
              "The full shell has no symmetry planes, so the mesh's own asymmetry seeds every degree and its "
              "non-spherical motion is not the octant's; the collapse time (read before the flag) is spherical."]
-    print(harness.text_table(COLUMNS, rows) + "\n\n" + "\n".join(notes))
-    path = harness.write_tables(harness.out_dir(args), "full_shell", "Full shell against octant: the headline collapse",
-                                [("", COLUMNS, rows)], {"Notes": notes}, {"columns": COLUMNS, "rows": rows,
-                                                                          "records": records},
-                                total_s=time.perf_counter() - start_all)
-    print(f"\nwrote {path} and its .json")
+    harness.report(args, "full_shell", 'Full shell against octant: the headline collapse', COLUMNS, rows, notes, records, start_all)
 
 
 if __name__ == "__main__":

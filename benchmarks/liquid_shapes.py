@@ -17,10 +17,7 @@ docs/benchmarks/liquid_shapes.md.
 
 from __future__ import annotations
 
-import argparse
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -36,31 +33,16 @@ DEGREES = (("1 (none)", 1), ("16", 16), ("automatic", 0))
 
 def run_one(cfg: dict) -> None:
     """Child: one run of the scene in water with ``cfg``'s max_degree; emits its summary's numbers."""
-    from mpi4py import MPI
-
     from workbench.core import liquid_degrees
-    from workbench.core.cli import main
     from workbench.core.model import resolve
     from workbench.core.prepare import prepare
     from workbench.fem import liquid_shapes
 
-    comm = MPI.COMM_WORLD
-    scratch = Path(comm.bcast(tempfile.mkdtemp(prefix="liquid-shapes-") if comm.rank == 0 else None, root=0))
     settings = ["liquid.density=1000", f"liquid.max_degree={cfg['max_degree']}", "study.end_periods=0.3",
                 "output.renders=false", "output.fields=false", "output.plots=false", *cfg["extra"]]
-    try:
-        out = scratch / "out"  # one directory for all ranks
-        status = main(["run", str(SCENE), "--out", str(out), "--quiet", *[a for s in settings for a in ("--set", s)]])
-        if comm.rank != 0:
-            return
-        if status != 0:
-            harness.emit({**cfg, "status": "failed", "reason": f"workbench run exited with {status}"})
-            return
-        summary = json.loads((out / "summary.json").read_text())
-    finally:
-        comm.barrier()
-        if comm.rank == 0:
-            shutil.rmtree(scratch, ignore_errors=True)
+    summary = harness.run_workbench(cfg, SCENE, settings, lambda out: json.loads((out / "summary.json").read_text()))
+    if summary is None:
+        return
     scene = prepare(SCENE, settings).scene
     degree = liquid_shapes.max_degree(resolve(scene))
     results, timing = summary["results"], summary["timing"]
@@ -72,12 +54,8 @@ def run_one(cfg: dict) -> None:
 
 
 def main() -> None:
-    parser = harness.add_arguments(argparse.ArgumentParser(description=__doc__.splitlines()[0]))
-    parser.add_argument("--one", help=argparse.SUPPRESS)
-    parser.add_argument("--ranks", type=int, default=1, help="MPI ranks of every row")
-    args = parser.parse_args()
-    if args.one:
-        run_one(json.loads(args.one))
+    args = harness.arguments_or_child(__doc__, run_one, 1, "MPI ranks of every row")
+    if args is None:
         return
     start_all = time.perf_counter()
     extra = ["geometry.mesh_size=2e-7"] if args.smoke else []
@@ -101,12 +79,7 @@ def main() -> None:
              "The collapse time is the breathing motion's, which the shapes' added mass does not change; the largest "
              "non-spherical RMS of the inner face is the release's (the shapes grow in the first compression, after "
              "this window). The Woodbury set-up is the difference of the solve times over the Jacobians."]
-    print(harness.text_table(COLUMNS, rows) + "\n\n" + "\n".join(notes))
-    path = harness.write_tables(harness.out_dir(args), "liquid_shapes", "The liquid's shape added mass in a collapse: cost",
-                                [("", COLUMNS, rows)], {"Notes": notes}, {"columns": COLUMNS, "rows": rows,
-                                                                          "records": records},
-                                total_s=time.perf_counter() - start_all)
-    print(f"\nwrote {path} and its .json")
+    harness.report(args, "liquid_shapes", "The liquid's shape added mass in a collapse: cost", COLUMNS, rows, notes, records, start_all)
 
 
 if __name__ == "__main__":
