@@ -34,7 +34,7 @@ def _spheroidal_errors(summary: dict) -> dict[int, float]:
 @pytest.mark.fast
 def test_octant_shapes_in_water_are_the_exact_liquid_loaded_frequencies(tmp_path, verified):
     """The octant holds the even degrees: n = 0, 2, 4, 6 in water within the acceptance's 0.2 % of the exact
-    liquid-loaded roots at h = 0.06 R_I (measured 8.0e-7, 3.4e-6, 7.7e-5 and 5.8e-4; each asserted at about ten
+    liquid-loaded roots at h = 0.06 R_I (measured 7.8e-7, 3.4e-6, 7.7e-5 and 5.8e-4; each asserted at about ten
     times, n = 6 at the 0.2 %). The liquid lowers them 2.6-6.8 times, so a missing or misweighted added mass
     (a wrong 1/(n + 1), the octant's copies) is far outside these bounds. The automatic degree (47, the most
     whose terms number at most 300) is stated, and the inertia count below the breathing mode includes the added mass: the two n = 2 modes."""
