@@ -4,11 +4,12 @@ An incompressible, inviscid liquid outside the sphere r = R_O, moved by the oute
 u_n = sum a_nm Y_nm (real harmonics orthonormal on the unit sphere, a_nm = b_nm(u)/R_O^2 with
 b_nm(v) = int Y_nm cof(F) N . v dA), presses on the face with p = sum rho_L R_O a_nm''/(n + 1) Y_nm (linear
 potential flow; workbench.references.sphere_modes.liquid_added_stiffness). Its virtual work is
-sum rho_L/((n + 1) R_O) b_nm(u'') b_nm(v): a mass of rank one per harmonic, added to the modal mass as (c, b)
+sum rho_L/((n + 1) R_O) b_nm(u'') b_nm(v): a mass of rank one per harmonic, added to the mass (modal, or of a time step) as (c, b)
 pairs (workbench.fem.coupling.LowRankOperator) and never assembled into a matrix. n = 0 is the Rayleigh-Plesset
 term forms.liquid.Liquid already carries; this module gives degrees 1 to ``max_degree``. On an octant only the
 harmonics even about the three planes (n, m even, cosine) reach the symmetric fields: the sector's functional is
-1/8 of the sphere's, so each pair's weight is copies times the sphere's.
+1/8 of the sphere's, so each pair's weight is copies times the sphere's. The modes study builds the terms about its
+(prestressed) state, the collapse about the reference sphere R_O (``deformed=False``), which the shell oscillates about.
 
 It neglects what linear potential flow leaves out: shape amplitudes comparable with R_O (the map is that of the
 reference sphere), viscous boundary layers and the liquid's compressibility (radiation).

@@ -178,6 +178,9 @@ class Elastodynamics:
             jacobian += self._shift_v * viscous
         self.coupling = GlobalCoupling(self.terms, disc)
         self.added_mass = list(added_mass)
+        # the added mass's part of the residual, sum c (b . u_tt) b, as two dense products with one reduction
+        self._added_B = np.column_stack([b.getArray(readonly=True) for _, b in self.added_mass]) if self.added_mass else None
+        self._added_c = np.array([c for c, _ in self.added_mass])
         self._residual = compat.compile_form(form)
         self._jacobian = compat.compile_form(jacobian)
         self.kinetic = compat.compile_form(self.inertia.kinetic_energy(disc.ctx, self.velocity))
@@ -293,8 +296,9 @@ class Elastodynamics:
         if self.coupling:
             self.coupling.update(t)
         compat.assemble_residual(F, self._residual, self._jacobian, self.disc.bcs, U)
-        for c, b in self.added_mass:
-            F.axpy(c * b.dot(A), b)
+        if self._added_B is not None:
+            coefficients = self.disc.comm.allreduce(self._added_B.T @ A.getArray(readonly=True))
+            F.getArray()[:] += self._added_B @ (self._added_c * coefficients)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
 

@@ -149,7 +149,7 @@ def shape_added_mass(model: Model, problem: ShellProblem, log) -> list:
                                            model.geometry.outer_ratio, degree, deformed=False)
     problem.timings.compile += time.perf_counter() - start
     log(f"liquid: added mass of the shapes of degree 1..{degree} on the outer face ({len(pairs)} rank-one terms of "
-        f"the mass beside the breathing motion's; one solve each after every Jacobian factorisation)")
+        f"the mass beside the breathing motion's; a solve with one right-hand side each after every factorisation)")
     return pairs
 
 
