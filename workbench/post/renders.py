@@ -80,27 +80,43 @@ def start_render(directory: Path, xdmf: str, frames: list[Frame], log: Callable[
     argv = [*command, str(SHOW_SHELL), str(directory / xdmf), *view]
     for frame in frames:
         argv += ["--render", repr(frame.time), str(directory / frame.png), frame.title]
-    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                               env=outside_mpi_job(os.environ), preexec_fn=every_core)
-    return Rendering(process, directory, frames, log)
+    return Rendering(argv, directory, frames, log)
+
+
+#: Exit statuses of a pvbatch that aborted (SIGABRT, directly or reported by xvfb-run's shell): VTK aborts when
+#: it cannot open its X display, as when two xvfb-run -a calls pick the same free display at once.
+ABORTED = (-signal.SIGABRT, 128 + signal.SIGABRT)
 
 
 class Rendering:
-    """A pvbatch call under way (start_render)."""
+    """A pvbatch call under way (start_render); one that aborts is started once more."""
 
-    def __init__(self, process: subprocess.Popen, directory: Path, frames: list[Frame], log: Callable[[str], None]):
-        self.process, self.directory, self.frames, self.log = process, directory, frames, log
+    def __init__(self, argv: list[str], directory: Path, frames: list[Frame], log: Callable[[str], None]):
+        self.argv, self.directory, self.frames, self.log = argv, directory, frames, log
+        self._start()
+        self._retried = False
+
+    def _start(self) -> None:
+        self.process = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                        start_new_session=True, env=outside_mpi_job(os.environ), preexec_fn=every_core)
         self._started = time.monotonic()
 
     def wait(self) -> list[str]:
         """Wait for the pictures (TIMEOUT_S from the start at most); the PNG names written. Raises RuntimeError if
-        pvbatch failed or timed out."""
+        pvbatch failed (an abort twice) or timed out."""
         remaining = max(TIMEOUT_S - (time.monotonic() - self._started), 0.0)
         try:
             _, stderr = self.process.communicate(timeout=remaining)
         except subprocess.TimeoutExpired:
             self.cancel()
             raise RuntimeError(f"pvbatch took longer than {TIMEOUT_S:.0f} s") from None
+        if self.process.returncode in ABORTED and not self._retried:
+            _remove_partial(self.directory, self.frames)
+            self.log(f"note: pvbatch aborted (exit status {self.process.returncode}: "
+                     f"{(stderr.strip().splitlines() or ['no message'])[-1]}); drawing again")
+            self._retried = True
+            self._start()
+            return self.wait()
         if self.process.returncode != 0:
             _remove_partial(self.directory, self.frames)
             tail = (stderr.strip().splitlines() or ["no message"])[-1]
