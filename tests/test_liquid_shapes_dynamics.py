@@ -116,7 +116,7 @@ def test_a_killed_collapse_in_water_resumes_to_the_uninterrupted_one(tmp_path, s
     """SIGKILL after a checkpoint, then --resume: the same collapse time and non-spherical spread as the run that
     was not interrupted, to 1e-9. Full Newton to round-off (as tests/test_restart.py; the liquid's Jacobian leaves its
     small convective parts to Newton, which then contracts linearly, so the tolerances are tightened: at the
-    default 1e-9 the two runs differ by 4e-9), so the restart's start-up
+    default 1e-9 the two runs differ by 1.2e-9), so the restart's start-up
     (the sparse part alone, then the step's Jacobian with the liquid's rank-one terms and the shapes' added mass
     in the Woodbury solve) must give back the saved acceleration exactly."""
     sets = ["liquid.density=1000", "geometry.mesh_size=1.5e-7", "study.end_periods=0.35", "output.fields=false",
