@@ -109,7 +109,7 @@ def test_a_full_shell_collapse_in_water_is_the_same_on_two_ranks(tmp_path):
     serial, parallel = (summaries[n]["results"] for n in (1, 2))
     for key in ("collapse_time", "min_inner_displacement", "max_inner_spread"):
         assert parallel[key] == pytest.approx(serial[key], rel=1e-6), key
-    assert serial["liquid_max_degree"] == 16
+    assert serial["liquid_max_degree"] == liquid_degrees.automatic_max_degree(RATIO, 0.2, "full")
 
 
 def test_a_killed_collapse_in_water_resumes_to_the_uninterrupted_one(tmp_path, spawn):

@@ -108,10 +108,12 @@ TIME_STEPPING_FACTOR = 1.9
 #: its QR; 116-124 kB measured); per inner-face point: the collapse's degree fit (289 columns; 3.8-4 kB).
 MODE_BASIS_BYTES_PER_POINT = 125e3
 DEGREE_FIT_BYTES_PER_POINT = 4.5e3
-#: Per DOF and rank-one term of the liquid's shape added mass in the modes and collapse studies
-#: (workbench.fem.liquid_shapes): the harmonics' load vectors, their solves kept for the Woodbury identity, and
-#: the modal inertia count's solves.
-LIQUID_SHAPE_BYTES_PER_DOF_TERM = 24.0
+#: Per DOF and rank-one term of the liquid's shape added mass (workbench.fem.liquid_shapes), by study: in the modes
+#: study the harmonics' load vectors, their solves kept for the Woodbury identity, and the modal inertia count's
+#: solves; in a collapse the load vectors, the residual's dense copy of them, the Woodbury identity's B and Z, and
+#: the two dense matrices of its multi-right-hand-side solve (six copies of 8 bytes; 56 bytes measured: the peak of
+#: the headline's octant in water with 230 terms against none).
+LIQUID_SHAPE_BYTES_PER_DOF_TERM = {"modes": 24.0, "collapse": 56.0}
 
 
 def liquid_shape_terms(scene: Scene) -> int:
@@ -201,8 +203,8 @@ def estimate(scene: Scene, meshed: bool = True) -> Cost:
             solve += MODE_BASIS_BYTES_PER_POINT * mesh.outer_points
         if kind == "collapse":
             solve += DEGREE_FIT_BYTES_PER_POINT * mesh.inner_points
-        if kind in ("modes", "collapse") and scene.liquid is not None:
-            solve += LIQUID_SHAPE_BYTES_PER_DOF_TERM * dofs * liquid_shape_terms(scene)
+        if kind in LIQUID_SHAPE_BYTES_PER_DOF_TERM and scene.liquid is not None:
+            solve += LIQUID_SHAPE_BYTES_PER_DOF_TERM[kind] * dofs * liquid_shape_terms(scene)
         memory = BASE_MEMORY + MEMORY_MARGIN * max(MESH_BYTES_PER_CELL * mesh.cells, solve)
         return Cost(_whole(mesh.cells), _whole(dofs), _whole(memory), steps)
 

@@ -4,8 +4,11 @@ A gas or liquid pressure depends on a volume, one number for the whole
 shell, so its exact Jacobian is the sparse part plus a few dense rank-one
 terms c b b^T (b the load vector of a unit pressure on a face). They are
 kept as rank-one terms, never assembled: the operator is a shell matrix
-(sparse part + low rank) and the preconditioner is the LU factorisation of
-the sparse part, so GMRES converges in one iteration per rank-one term.
+(sparse part + low rank). A Newton solve of the inflation preconditions GMRES
+by the LU factorisation of the sparse part (one iteration per rank-one term);
+the time steps and the modes' shift-invert, where the liquid's shapes add one
+term per harmonic, invert it exactly by the Woodbury identity on that
+factorisation (WoodburyInverse).
 """
 
 from __future__ import annotations
