@@ -80,6 +80,9 @@ def _angular(n: int) -> dict[str, np.ndarray]:
 #: direction (0 radial, 1 and 2 hoop) of each.
 _DIAGONAL = np.array([0, 3, 4])
 _DIRECTION = np.array([0, 1, 1])
+#: The (c, d) pairs where A can be nonzero: the identity, the diagonal components among themselves, RTheta-ThetaR.
+_PAIRS = np.array(sorted({(c, c) for c in range(5)} | {(int(c), int(d)) for c in _DIAGONAL for d in _DIAGONAL}
+                         | {(1, 2), (2, 1)}))
 
 
 def _tangent(lam_r: np.ndarray, lam_t: np.ndarray, beta: float) -> np.ndarray:
@@ -108,9 +111,7 @@ class ShapeModel:
     shell_mass: np.ndarray  # (2N, 2N)
     liquid: float  # rho_L / rho outside (0: vacuum)
     _norm: float  # int P_n^2 dx
-    _B: np.ndarray  # (points, 5, 2N): the components of Grad du at each (radius, angle) point
-    _weights: np.ndarray  # (points,): w_R R^2 w_x
-    _radial_point: np.ndarray  # (points,): the radial quadrature point of each point
+    _blocks: np.ndarray  # (radial points x pairs, (2N)^2): int over angle of w B_c^T B_d for each pair (c, d) of _PAIRS
 
     @property
     def size(self) -> int:
@@ -137,11 +138,12 @@ class ShapeModel:
         return self.mass_at(self.grid.outer_ratio)
 
     def stiffness(self, u: np.ndarray | None = None) -> np.ndarray:
-        """K about the radial state of nodal displacement u (the grid's dofs; default the stress-free state)."""
+        """K about the radial state of nodal displacement u (the grid's dofs; default the stress-free state); u may be
+        a batch (..., ndof) of states, giving (..., 2N, 2N)."""
         u = np.zeros(self.grid.ndof) if u is None else u
-        e_r, e_t = self.grid.strains(u)
-        A = _tangent(1.0 + e_r, 1.0 + e_t, self.grid.beta)[self._radial_point] * self._weights[:, None, None]
-        return self._B.reshape(-1, self.size).T @ (A @ self._B).reshape(-1, self.size)
+        e_r, e_t = u @ self.grid.Dq.T, (u @ self.grid.Nq.T) / self.grid.Yq
+        A = _tangent(1.0 + e_r, 1.0 + e_t, self.grid.beta)[..., _PAIRS[:, 0], _PAIRS[:, 1]]
+        return (A.reshape(A.shape[:-2] + (-1,)) @ self._blocks).reshape(u.shape[:-1] + (self.size, self.size))
 
     def pressure_stiffness(self, face: str, y: float) -> np.ndarray:
         """Hessian in (U, V) of the volume enclosed by ``face`` ("inner" or "outer") at current radius y, per 2 pi,
@@ -187,8 +189,8 @@ def shape_model(n: int, outer_ratio: float, nu: float, liquid: float = 0.0, elem
     mass = np.zeros((2 * N, 2 * N))
     mass[:N, :N] = grid.M * norm
     mass[N:, N:] = grid.M * np.sum(ang["w"] * ang["Pt"] ** 2)
-    return ShapeModel(n, nu, grid, mass, liquid, norm, B.reshape(nq * nx, 5, 2 * N), weights.reshape(-1),
-                      np.repeat(np.arange(nq), nx))
+    blocks = np.einsum("qx,qxki,qxkj->qkij", weights, B[:, :, _PAIRS[:, 0]], B[:, :, _PAIRS[:, 1]])
+    return ShapeModel(n, nu, grid, mass, liquid, norm, blocks.reshape(nq * len(_PAIRS), -1))
 
 
 def _volume_hessian(n: int, y: float) -> np.ndarray:

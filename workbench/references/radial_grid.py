@@ -139,21 +139,21 @@ class RadialGrid:
         return self.Dq @ u, (self.Nq @ u) / Yq
 
     def internal_force(self, u: np.ndarray) -> np.ndarray:
-        """f(u) = dV/du."""
-        e_r, e_t = self.strains(u)
+        """f(u) = dV/du; u may be (ndof,) or a batch (..., ndof), one state per row."""
+        e_r, e_t = u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
         P_r, P_t = _stresses(e_r, e_t, self.beta)
         wY2 = self.wq * self.Yq**2
-        return self.Dq.T @ (wY2 * P_r) + self.Nq.T @ (wY2 * 2.0 * P_t / self.Yq)
+        return (wY2 * P_r) @ self.Dq + (wY2 * 2.0 * P_t / self.Yq) @ self.Nq
 
     def stiffness(self, u: np.ndarray) -> np.ndarray:
-        """Tangent stiffness d f / d u."""
-        e_r, e_t = self.strains(u)
+        """Tangent stiffness d f / d u; u may be (ndof,) or a batch (..., ndof), giving (..., ndof, ndof)."""
+        e_r, e_t = u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
         W_rr, W_rt, W_tt = _tangents(e_r, e_t, self.beta)
         wY2 = self.wq * self.Yq**2
         G = self.Nq / self.Yq[:, None]
-        K = self.Dq.T @ ((wY2 * W_rr)[:, None] * self.Dq)
-        cross = self.Dq.T @ ((wY2 * W_rt)[:, None] * G)
-        return K + cross + cross.T + G.T @ ((wY2 * W_tt)[:, None] * G)
+        K = np.einsum("...q,qi,qj->...ij", wY2 * W_rr, self.Dq, self.Dq)
+        cross = np.einsum("...q,qi,qj->...ij", wY2 * W_rt, self.Dq, G)
+        return K + cross + np.swapaxes(cross, -1, -2) + np.einsum("...q,qi,qj->...ij", wY2 * W_tt, G, G)
 
     def strain_energy(self, u: np.ndarray) -> np.ndarray | float:
         """V = int W Y^2 dY (per 4 pi mu R_I^3); u (ndof,) or (ndof, m)."""
