@@ -331,28 +331,34 @@ class RadialBase:
     y_O the outer radius), so Lagrange's equations are (M + liquid y_O^3 e e^T) a = -f(u) - 3/2 liquid
     y_O^2 v_O^2 e, e the outer node: the Rayleigh-Plesset pressure liquid (y_O a_O + 3/2 v_O^2) on the outer face."""
 
-    def __init__(self, grid: RadialGrid, liquid: float):
+    def __init__(self, grid: RadialGrid, liquid: float, drive: tuple[float, float] = (0.0, 0.0)):
         self.grid, self.liquid = grid, liquid
+        self.drive = drive  # (P_A / mu, omega): the far-field pressure P_A sin(omega t) on the outer face
         self._inverse = np.linalg.inv(grid.M)
 
-    def acceleration(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """a from Lagrange's equations; the liquid's rank-one mass by Sherman-Morrison on M^-1."""
+    def far_field(self, t: float) -> float:
+        """P_inf / mu at time t."""
+        return self.drive[0] * math.sin(self.drive[1] * t)
+
+    def acceleration(self, u: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """a from Lagrange's equations at time t; the liquid's rank-one mass by Sherman-Morrison on M^-1."""
         force = -self.grid.internal_force(u)
+        y = self.grid.outer_ratio + u[-1]
+        force[-1] -= self.far_field(t) * y ** 2
         a = self._inverse @ force
         if not self.liquid:
             return a
-        y = self.grid.outer_ratio + u[-1]
         column = self._inverse[:, -1]
         a -= 1.5 * self.liquid * y ** 2 * v[-1] ** 2 * column
         m = self.liquid * y ** 3
         return a - m * a[-1] / (1.0 + m * column[-1]) * column
 
-    def step(self, u: np.ndarray, v: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """One classical Runge-Kutta step of size h."""
-        k1u, k1v = v, self.acceleration(u, v)
-        k2u, k2v = v + 0.5 * h * k1v, self.acceleration(u + 0.5 * h * k1u, v + 0.5 * h * k1v)
-        k3u, k3v = v + 0.5 * h * k2v, self.acceleration(u + 0.5 * h * k2u, v + 0.5 * h * k2v)
-        k4u, k4v = v + h * k3v, self.acceleration(u + h * k3u, v + h * k3v)
+    def step(self, u: np.ndarray, v: np.ndarray, h: float, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """One classical Runge-Kutta step of size h from time t."""
+        k1u, k1v = v, self.acceleration(u, v, t)
+        k2u, k2v = v + 0.5 * h * k1v, self.acceleration(u + 0.5 * h * k1u, v + 0.5 * h * k1v, t + 0.5 * h)
+        k3u, k3v = v + 0.5 * h * k2v, self.acceleration(u + 0.5 * h * k2u, v + 0.5 * h * k2v, t + 0.5 * h)
+        k4u, k4v = v + h * k3v, self.acceleration(u + h * k3u, v + h * k3v, t + h)
         return (u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u),
                 v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
 
@@ -398,35 +404,50 @@ def floquet(model: ShapeModel, inner_pressure: float, cfl: float = CFL) -> Floqu
     is ``cfl`` times Verlet's stability limit 2 / omega_max."""
     grid = model.grid
     u0 = static_inflation(inner_pressure, grid)
+    period = release_period(inner_pressure, grid.outer_ratio, model.nu, grid.elements, grid.degree, model.liquid)
+    return floquet_from(model, RadialBase(grid, model.liquid), u0, np.zeros_like(u0), period, cfl)
+
+
+def floquet_from(model: ShapeModel, base: RadialBase, u0: np.ndarray, v0: np.ndarray, period: float,
+                 cfl: float = CFL) -> FloquetResult:
+    """The Floquet multipliers of degree n over ``period`` of the radial motion ``base`` from (u0, v0) at t = 0, by
+    Stormer-Verlet (see ``floquet``) at ``cfl`` times its stability limit in the states u0, 0 and -u0."""
+    grid = model.grid
     omega_max = max(math.sqrt(max(frequencies_squared(model, w)[-1], 0.0)) for w in (u0, np.zeros_like(u0), -u0))
     omega_max = max(omega_max, *(math.sqrt(max(eigh(grid.stiffness(w), grid.M, eigvals_only=True)[-1], 0.0))
                                  for w in (u0, -u0)))
-    h_max = cfl * 2.0 / omega_max
-    base = RadialBase(grid, model.liquid)
-    period = release_period(inner_pressure, grid.outer_ratio, model.nu, grid.elements, grid.degree, model.liquid)
-    steps = math.ceil(period / h_max)
+    steps = math.ceil(period / (cfl * 2.0 / omega_max))
     h = period / steps
-    outer, volume = model.outer_node, model.pressure_stiffness("outer", 1.0)  # the volume Hessian is linear in y
+    volume = model.pressure_stiffness("outer", 1.0)  # the volume Hessian is linear in y
 
-    def effective_stiffness(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        K = model.stiffness(u)
-        if model.liquid:
-            y, rate, acceleration = grid.outer_ratio + u[-1], v[-1], base.acceleration(u, v)[-1]
-            K = K + model.liquid * (y * acceleration + 1.5 * rate ** 2) * y * volume
-            K[outer, outer] -= (model.n - 1) * model.liquid_mass(y) / y * acceleration
-        return K
+    def stiffness_at(u: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        return effective_stiffness(model, u, v, base.acceleration(u, v, t), base.far_field(t), volume)
 
     size = model.size
     X = np.hstack([np.eye(size), np.zeros((size, size))])  # perturbation positions of the 2 size columns
     P = np.hstack([np.zeros((size, size)), np.eye(size)])  # and momenta
-    u, v = u0.copy(), np.zeros_like(u0)
-    K = effective_stiffness(u, v)
-    for _ in range(steps):
+    u, v = u0.copy(), v0.copy()
+    K = stiffness_at(u, v, 0.0)
+    for k in range(steps):
         P = P - 0.5 * h * K @ X
-        u, v = base.step(u, v, 0.5 * h)
+        u, v = base.step(u, v, 0.5 * h, k * h)
         X = X + h * np.linalg.solve(model.mass_at(grid.outer_ratio + u[-1]), P)
-        u, v = base.step(u, v, 0.5 * h)
-        K = effective_stiffness(u, v)
+        u, v = base.step(u, v, 0.5 * h, (k + 0.5) * h)
+        K = stiffness_at(u, v, (k + 1) * h)
         P = P - 0.5 * h * K @ X
     monodromy = np.vstack([X, P])
     return FloquetResult(model.n, period, np.linalg.eigvals(monodromy), steps)
+
+
+def effective_stiffness(model: ShapeModel, u: np.ndarray, v: np.ndarray, a: np.ndarray, far_field: np.ndarray,
+                        volume: np.ndarray) -> np.ndarray:
+    """K_eff of degree n about radial states (batch, ndof) of velocity v and acceleration a: the shell's K(u), the
+    outer face's follower load at the wall pressure P_inf + liquid (y a_O + 3/2 v_O^2) (volume: the outer face's
+    volume Hessian at unit radius) and Plesset's -(n - 1) y'' a term of the liquid's pressure perturbation."""
+    K = model.stiffness(u)
+    y = model.grid.outer_ratio + u[..., -1]
+    wall = np.asarray(far_field, float) + model.liquid * (y * a[..., -1] + 1.5 * v[..., -1] ** 2)
+    K = K + (wall * y)[..., None, None] * volume
+    if model.liquid:
+        K[..., model.outer_node, model.outer_node] -= (model.n - 1) * model.liquid_mass(y) / y * a[..., -1]
+    return K

@@ -35,6 +35,7 @@ energy drift is meaningful at p_hat = 1e-5 (where V ~ 1e-11).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -148,12 +149,18 @@ class RadialGrid:
     def stiffness(self, u: np.ndarray) -> np.ndarray:
         """Tangent stiffness d f / d u; u may be (ndof,) or a batch (..., ndof), giving (..., ndof, ndof)."""
         e_r, e_t = u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
-        W_rr, W_rt, W_tt = _tangents(e_r, e_t, self.beta)
-        wY2 = self.wq * self.Yq**2
-        G = self.Nq / self.Yq[:, None]
-        K = np.einsum("...q,qi,qj->...ij", wY2 * W_rr, self.Dq, self.Dq)
-        cross = np.einsum("...q,qi,qj->...ij", wY2 * W_rt, self.Dq, G)
-        return K + cross + np.swapaxes(cross, -1, -2) + np.einsum("...q,qi,qj->...ij", wY2 * W_tt, G, G)
+        W = np.concatenate(_tangents(e_r, e_t, self.beta), axis=-1)
+        return (W @ self._stiffness_blocks).reshape(u.shape[:-1] + (self.ndof, self.ndof))
+
+    @functools.cached_property
+    def _stiffness_blocks(self) -> np.ndarray:
+        """(3 nq, ndof^2): w Y^2 times the products D_i D_j, D_i G_j + G_i D_j and G_i G_j at each quadrature point
+        (G = N / Y), the stiffness's coefficients of W_rr, W_rt and W_tt there."""
+        wY2 = (self.wq * self.Yq**2)[:, None, None]
+        D, G = self.Dq, self.Nq / self.Yq[:, None]
+        DG = D[:, :, None] * G[:, None, :]
+        blocks = (D[:, :, None] * D[:, None, :], DG + DG.transpose(0, 2, 1), G[:, :, None] * G[:, None, :])
+        return np.concatenate([(wY2 * b).reshape(self.Yq.size, -1) for b in blocks])
 
     def strain_energy(self, u: np.ndarray) -> np.ndarray | float:
         """V = int W Y^2 dY (per 4 pi mu R_I^3); u (ndof,) or (ndof, m)."""
