@@ -30,17 +30,23 @@ from workbench.references import sphere_modes
 from workbench.studies.base import Study
 
 
-def _degrees(scene: Scene) -> range:
-    first, last = (int(value) for value in scene.study.degrees)
-    return range(first, last + 1)
+DEGREES = field("study.degrees", list, "1", (2, 16), ge(1), le(64),
+                doc="shape-stability, stability-map: [first, last] spherical-harmonic degrees n whose Floquet "
+                    "multipliers are computed")
 
 
-def validate(scene: Scene) -> None:
-    """A released inflated shell below the limit pressure, and a range of deforming degrees [first, last]."""
+def degree_range(scene: Scene) -> range:
+    """The degrees of ``study.degrees`` = [first, last]; ValueError naming the key unless 2 <= first <= last, whole."""
     values = list(scene.study.degrees)
     if len(values) != 2 or any(value != int(value) for value in values) or not 2 <= values[0] <= values[1]:
         raise ValueError(f"{scene.source}: study.degrees: expected [first, last], whole numbers with 2 <= first <= last, "
                          f"got {values}")
+    return range(int(values[0]), int(values[1]) + 1)
+
+
+def validate(scene: Scene) -> None:
+    """A released inflated shell below the limit pressure, and a range of deforming degrees [first, last]."""
+    degree_range(scene)
     if scene.liquid is not None and scene.liquid.viscosity:
         raise ValueError(f"{scene.source}: liquid.viscosity: the shape-stability study models an inviscid liquid; "
                          "set 0 or remove the key")
@@ -79,7 +85,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     """Multipliers of each degree; returns the summary part."""
     ratio, nu, p_hat, liquid = scene.outer_ratio, scene.material.poisson_ratio, scene.pressure_ratio, liquid_ratio(scene)
     tau = scene.time_scale
-    degrees = _degrees(scene)
+    degrees = degree_range(scene)
     out.log(f"degrees {degrees.start}-{degrees.stop - 1} about the radial motion released from p/mu = {p_hat:.6g}, "
             + (f"in a liquid of rho_L/rho = {liquid:.4g}" if liquid else "in vacuum"))
     start = time.perf_counter()
@@ -124,7 +130,4 @@ def run(scene: Scene, out: RunOutput) -> dict:
 STUDY = Study(
     name="shape-stability", models=("neo-hookean",), effects=("liquid",), validate=validate, run=run, plots=growth_plot,
     exact_reference="stress_free", meshed=False,
-    fields=(
-        field("study.degrees", list, "1", (2, 16), ge(1), le(64),
-              doc="shape-stability: [first, last] spherical-harmonic degrees n whose Floquet multipliers are computed"),
-    ))
+    fields=(DEGREES,))

@@ -23,6 +23,7 @@ MODULES = (
     "workbench.reduced.rayleigh_plesset",
     "workbench.reduced.lc_trends",
     "workbench.reduced.shape_study",
+    "workbench.reduced.map_study",
 )
 
 STUDIES: tuple[Study, ...] = tuple(importlib.import_module(name).STUDY for name in MODULES)
