@@ -50,6 +50,7 @@ GROUPS = {
     "rupture": "Rupture",
     "lc-shell": "The liquid-crystal shell (Rayleigh-Plesset model)",
     "shape-stability": "Shape stability (Floquet)",
+    "stability-map": "Stability map (Floquet under ultrasound)",
     "references": "The independent references themselves",
     "parallel": "Serial against 2 MPI ranks",
 }
@@ -72,6 +73,8 @@ RECORDING_TESTS = (
     "tests/test_shape_stability.py::test_stress_free_frequencies_are_the_exact_ones[2-1.02-0.48]",
     "tests/test_shape_stability.py::test_static_limit_is_zoellys_buckling_within_thin_shell_accuracy",
     "tests/test_shape_stability.py::test_floquet_multipliers_of_an_undisturbed_shell_are_its_linear_frequencies",
+    "tests/test_stability_map.py::test_an_undriven_shell_has_the_exact_liquid_loaded_frequencies",
+    "tests/test_stability_map.py::test_a_weak_drive_opens_the_principal_tongue_at_twice_the_shape_frequency",
     "tests/test_sphere_modes.py::test_thesis_shell_values",
     "tests/test_radial_reference.py::test_bvp_and_shooting_agree[1.02-0.48]",
     "tests/test_bubble_reference.py::test_vacuum_limit_is_the_free_shell",
