@@ -11,13 +11,15 @@ t = 0 such that one period returns it, from the linear forced response.
 Each degree n is then linearised about that motion exactly as in
 shape_stability.floquet (the same operators, the same liquid terms, plus the
 far-field pressure in the outer face's follower load), and its monodromy over
-one period gives the Floquet multipliers. Both the base motion and the
-perturbation take implicit-midpoint steps, a fixed number a period: the step
-is unconditionally stable, so the shell's thickness modes (frequencies some
+one period gives the Floquet multipliers. The degree's modes far above the
+drive (the shell's thickness modes) follow quasi-statically and are condensed
+out. Both the base motion and the perturbation take a fixed number of steps a
+period, each a triple jump of implicit-midpoint substeps (fourth order): the
+step is unconditionally stable, so the thickness modes (frequencies some
 thousand times the breathing one) do not set it, and on the linear
-Hamiltonian perturbation it is the Cayley map, symplectic, so a stable
-degree's multipliers stay on the unit circle. Every function takes a batch of
-driving states (one per row) and steps them together.
+Hamiltonian perturbation each substep is the Cayley map, symplectic, so a
+stable degree's multipliers stay on the unit circle. Every function takes a
+batch of driving states (one per row) and steps them together.
 
 Nondimensional as shape_stability: lengths by R_I, pressures by mu, time by
 gamma = sqrt(rho R_I^2 / mu).
@@ -59,7 +61,7 @@ MAX_STRAIN = 0.5
 
 @dataclass(frozen=True)
 class DrivenBase:
-    """The periodic radial motions of a batch of driving states, at the midpoints of the steps."""
+    """The periodic radial motions of a batch of driving states, at the midpoints of the substeps."""
 
     period: np.ndarray  # (B,) T = 2 pi / omega
     start: np.ndarray  # (B, 2 ndof) the periodic motion's (u, v) at t = 0
@@ -68,11 +70,12 @@ class DrivenBase:
     v: np.ndarray  # (S, B, ndof) velocity there
     a: np.ndarray  # (S, B, ndof) acceleration over each substep
     far_field: np.ndarray  # (S, B) P_inf / mu at the midpoints
-    periodic: np.ndarray  # (B,) bool: shooting converged and every state is admissible (det F > 0)
+    periodic: np.ndarray  # (B,) bool: shooting converged, every strain below MAX_STRAIN
     amplitude: np.ndarray  # (B,) the largest |u| at the inner face over the period
 
 
-def _far_field(amplitude: np.ndarray, omega: np.ndarray, t: np.ndarray) -> np.ndarray:
+def _far_field(amplitude: np.ndarray, omega: np.ndarray, t: float) -> np.ndarray:
+    """P_inf / mu = P_A sin(omega t) of each row at time t."""
     return amplitude * np.sin(omega * t)
 
 
@@ -80,8 +83,9 @@ def _far_field(amplitude: np.ndarray, omega: np.ndarray, t: np.ndarray) -> np.nd
 def _step(grid: RadialGrid, liquid: float, u: np.ndarray, v: np.ndarray, h: np.ndarray, far: np.ndarray,
           tangent: tuple[np.ndarray, np.ndarray] | None = None):
     """One implicit-midpoint step of the radial motion for each row, (u, v) -> (u + D, 2 D / h - v) with D solving
-    M_eff(mid) a = F(mid, D / h) at mid = u + D / 2, a = (2 D / h - 2 v) / h, by Newton's method. ``far`` is P_inf / mu at the midpoint. Returns the end (u, v), each row's converged flag,
-    the midpoint acceleration a and, given ``tangent`` = (du, dv) (rows, ndof, m), its image under the step's exact
+    M_eff(mid) a = F(mid, D / h) at mid = u + D / 2, a = (2 D / h - 2 v) / h, by Newton's method on the rows still
+    iterating. ``far`` is P_inf / mu at the midpoint. Returns the end (u, v), each row's converged flag, the
+    midpoint acceleration a and, given ``tangent`` = (du, dv) (rows, ndof, m), its image under the step's exact
     derivative."""
     hh = h[:, None]
     far = np.broadcast_to(far, h.shape)

@@ -29,7 +29,6 @@ from workbench.reduced import shape_stability
 from workbench.references import sphere_modes
 from workbench.studies.base import Study
 
-
 DEGREES = field("study.degrees", list, "1", (2, 16), ge(1), le(64),
                 doc="shape-stability, stability-map: [first, last] spherical-harmonic degrees n whose Floquet "
                     "multipliers are computed")
