@@ -29,7 +29,7 @@ from workbench.core.results import relative_error
 from workbench.core.scene import Scene
 from workbench.core.schema import field, ge, gt, le
 from workbench.reduced import driven_shapes, shape_stability
-from workbench.reduced.shape_study import DEGREES, degree_range, liquid_ratio
+from workbench.reduced.floquet_scene import DEGREES, degree_range, liquid_ratio
 from workbench.references import sphere_modes
 from workbench.studies.base import Study
 

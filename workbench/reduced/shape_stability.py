@@ -35,15 +35,12 @@ a cubic in the face's displacement). Everything is per 2 pi of azimuth.
 Floquet: about the 1D nonlinear free motion u(R, t) released from the
 inflated state (references/radial_grid.py's energy; in a liquid, with the
 Rayleigh-Plesset pressure on the outer face), the perturbation obeys
-(M(t) q')' + K_eff(t) q = 0 (``floquet``). Over one period T of the base
-motion (from the first to the third zero crossing of the inner face's
-displacement) the monodromy matrix maps (q, M q') at 0 to T; its eigenvalues are the Floquet multipliers, and a
-degree whose largest |multiplier| exceeds 1 grows by that factor per period.
-Stormer-Verlet on the perturbation keeps the multipliers of a stable degree
-on the unit circle (the scheme is symplectic). The 1D base
-motion rings with its own thickness modes, so it is periodic only to the
-extent that they are small; the multipliers are those of the breathing
-period.
+(M(t) q')' + K_eff(t) q = 0 (``floquet``; ``floquet_from`` about any radial motion, driven or free). Over one
+period T of the base motion (first to third zero crossing of the inner displacement) the monodromy matrix maps
+(q, M q') at 0 to T; its eigenvalues are the Floquet multipliers, and a degree whose largest |multiplier| exceeds 1
+grows by that factor per period. Stormer-Verlet on the perturbation keeps the multipliers of a stable degree on
+the unit circle (the scheme is symplectic). The 1D base motion rings with its own thickness modes, so it is
+periodic only to the extent that they are small; the multipliers are those of the breathing period.
 """
 
 from __future__ import annotations
@@ -81,8 +78,7 @@ def _angular(n: int) -> dict[str, np.ndarray]:
 _DIAGONAL = np.array([0, 3, 4])
 _DIRECTION = np.array([0, 1, 1])
 #: The (c, d) pairs where A can be nonzero: the identity, the diagonal components among themselves, RTheta-ThetaR.
-_PAIRS = np.array(sorted({(c, c) for c in range(5)} | {(int(c), int(d)) for c in _DIAGONAL for d in _DIAGONAL}
-                         | {(1, 2), (2, 1)}))
+_PAIRS = np.array(sorted({(c, c) for c in range(5)} | {(int(c), int(d)) for c in _DIAGONAL for d in _DIAGONAL} | {(1, 2), (2, 1)}))
 
 
 def _tangent(lam_r: np.ndarray, lam_t: np.ndarray, beta: float) -> np.ndarray:

@@ -24,23 +24,10 @@ import numpy as np
 from workbench.core.outputs import RunOutput
 from workbench.core.results import relative_error
 from workbench.core.scene import Scene
-from workbench.core.schema import field, ge, le
 from workbench.reduced import shape_stability
+from workbench.reduced.floquet_scene import DEGREES, degree_range, liquid_ratio
 from workbench.references import sphere_modes
 from workbench.studies.base import Study
-
-DEGREES = field("study.degrees", list, "1", (2, 16), ge(1), le(64),
-                doc="shape-stability, stability-map: [first, last] spherical-harmonic degrees n whose Floquet "
-                    "multipliers are computed")
-
-
-def degree_range(scene: Scene) -> range:
-    """The degrees of ``study.degrees`` = [first, last]; ValueError naming the key unless 2 <= first <= last, whole."""
-    values = list(scene.study.degrees)
-    if len(values) != 2 or any(value != int(value) for value in values) or not 2 <= values[0] <= values[1]:
-        raise ValueError(f"{scene.source}: study.degrees: expected [first, last], whole numbers with 2 <= first <= last, "
-                         f"got {values}")
-    return range(int(values[0]), int(values[1]) + 1)
 
 
 def validate(scene: Scene) -> None:
@@ -73,11 +60,6 @@ def growth_plot(path, degrees: list[int], growth: list[float], pressure_ratio: f
     ax.grid(alpha=0.3)
     ax.legend()
     return _save(fig, path)
-
-
-def liquid_ratio(scene: Scene) -> float:
-    """rho_L / rho of the scene's liquid (0: vacuum)."""
-    return scene.liquid.density / scene.material.density if scene.liquid is not None else 0.0
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
