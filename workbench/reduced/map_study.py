@@ -78,6 +78,8 @@ def map_plot(path, frequencies: np.ndarray, amplitudes: np.ndarray, degrees: lis
 
     from workbench.post.plots import _save, plt
 
+    finite = growth[np.isfinite(growth)]
+    growth = np.where(np.isinf(growth), max(finite.max(initial=1.0), 10.0), growth)  # diverging: drawn as the fastest
     unstable = growth > 1.0 + shape_stability.STABLE_EXCESS
     fastest = np.where(unstable.any(axis=0), np.array(degrees)[np.argmax(np.where(unstable, growth, 0.0), axis=0)],
                        np.nan)
@@ -157,7 +159,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     growth, exact, errors, results = [], {}, {}, {}
     for n in degrees:
         model = shape_stability.shape_model(n, ratio, nu, liquid=liquid)
-        local = np.nanmax(np.abs(driven_shapes.monodromy_multipliers(model, base)), axis=1, initial=0.0)
+        multipliers = driven_shapes.monodromy_multipliers(model, base)
+        local = np.nanmax(np.abs(multipliers), axis=1, initial=0.0)
+        local[~np.isfinite(multipliers).any(axis=1)] = np.inf  # a mode held quasi-static lost its stiffness: diverges
         local[~base.periodic] = np.nan
         g = _gather(out.comm, mine, local, F.size)
         growth.append(g.reshape(P.shape))
@@ -168,7 +172,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         unstable = periodic & (g > 1.0 + shape_stability.STABLE_EXCESS)
         lowest = float(P.ravel()[unstable].min()) if unstable.any() else None
         results[str(n)] = {
-            "unstable_points": int(unstable.sum()), "largest_growth_per_period": float(np.nanmax(g)),
+            "unstable_points": int(unstable.sum()), "diverging_points": int(np.isinf(g).sum()),
+            "largest_growth_per_period": float(np.nanmax(np.where(np.isinf(g), np.nan, g))),
             "lowest_unstable_amplitude_Pa": lowest,
             "at_frequency_Hz": float(F.ravel()[unstable][np.argmin(P.ravel()[unstable])]) if unstable.any() else None,
             "resonance_Hz": 2.0 * exact[str(n)] / (2.0 * math.pi * tau)}
