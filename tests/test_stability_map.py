@@ -64,7 +64,7 @@ def test_an_undriven_shell_has_the_exact_liquid_loaded_frequencies(verified):
 def test_a_weak_drive_opens_the_principal_tongue_at_twice_the_shape_frequency(verified):
     """Mathieu's principal resonance: driven at f = 2 f_2 by 1 and 3 kPa, degree 2 grows with a real negative
     multiplier (the shape flips each period, at half the drive's frequency), and its excess growth is in proportion
-    to the drive (measured 2.53e-3 and 7.62e-3, ratio 3.01; asserted 3 within 3 %); 2 % off that frequency, outside
+    to the drive (measured 2.53e-3 and 7.62e-3, ratio 3.01; asserted 3 within 3 %); 1 % off that frequency, outside
     the narrow tongue, it is stable at 3 kPa (|mu| = 1 to 1e-9)."""
     omega2 = sphere_modes.spheroidal_frequencies(2, THIN, NU, liquid=WATER)[0]
     multipliers = multipliers_at(2, [1e3, 3e3, 3e3, 3e3], [2 * omega2, 2 * omega2, 1.98 * omega2, 2.02 * omega2])

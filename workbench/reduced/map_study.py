@@ -147,7 +147,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     mine = _share(F.size, out.comm)
     out.log(f"stability map: {frequencies.size} frequencies {frequencies[0] / 1e6:.4g}-{frequencies[-1] / 1e6:.4g} "
             f"MHz x {amplitudes.size} amplitudes {amplitudes[0] / 1e3:.4g}-{amplitudes[-1] / 1e3:.4g} kPa, degrees "
-            f"{degrees[0]}-{degrees[-1]}, in a liquid of rho_L/rho = {liquid:.4g}, {steps} steps a period")
+            f"{degrees[0]}-{degrees[-1]}, in a liquid of rho_L/rho = {liquid:.4g}, {steps} steps a cycle")
     start = time.perf_counter()
     grid = shape_stability.shape_model(degrees[0], ratio, nu, liquid=liquid).grid
     base = driven_shapes.driven_base(grid, liquid, P.ravel()[mine] / mu, 2.0 * math.pi * F.ravel()[mine] * tau,
