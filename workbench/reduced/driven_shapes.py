@@ -183,7 +183,7 @@ def _period_map(grid: RadialGrid, liquid: float, u: np.ndarray, v: np.ndarray, a
 def _admissible(grid: RadialGrid, u: np.ndarray) -> np.ndarray:
     """Rows whose strains stay below MAX_STRAIN in magnitude everywhere (so det F > 0 with room to spare)."""
     with np.errstate(invalid="ignore"):
-        e_r, e_t = u @ grid.Dq.T, (u @ grid.Nq.T) / grid.Yq
+        e_r, e_t = grid.strains(u)
         return np.all((np.abs(e_r) < MAX_STRAIN) & (np.abs(e_t) < MAX_STRAIN), axis=1)
 
 

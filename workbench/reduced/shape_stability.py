@@ -137,7 +137,7 @@ class ShapeModel:
         """K about the radial state of nodal displacement u (the grid's dofs; default the stress-free state); u may be
         a batch (..., ndof) of states, giving (..., 2N, 2N)."""
         u = np.zeros(self.grid.ndof) if u is None else u
-        e_r, e_t = u @ self.grid.Dq.T, (u @ self.grid.Nq.T) / self.grid.Yq
+        e_r, e_t = self.grid.strains(u)
         A = _tangent(1.0 + e_r, 1.0 + e_t, self.grid.beta)[..., _PAIRS[:, 0], _PAIRS[:, 1]]
         return (A.reshape(A.shape[:-2] + (-1,)) @ self._blocks).reshape(u.shape[:-1] + (self.size, self.size))
 

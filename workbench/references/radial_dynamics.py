@@ -210,8 +210,8 @@ def radial_collapse(
     strain = np.empty(steps + 1)
     chunk = 4096
     for i in range(0, steps + 1, chunk):
-        kinetic[i : i + chunk] = disc.kinetic_energy(V[i : i + chunk].T)
-        strain[i : i + chunk] = disc.strain_energy(U[i : i + chunk].T)
+        kinetic[i : i + chunk] = disc.kinetic_energy(V[i : i + chunk])
+        strain[i : i + chunk] = disc.strain_energy(U[i : i + chunk])
     E = kinetic + strain
     E0 = E[0]
     drift = float(np.max(np.abs(E - E0)) / E0) if E0 > 0 else 0.0

@@ -135,20 +135,19 @@ class RadialGrid:
         return self.nodes.size
 
     def strains(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(e_r, e_t) at the quadrature points; u may be (ndof,) or (ndof, m)."""
-        Yq = self.Yq if u.ndim == 1 else self.Yq[:, None]
-        return self.Dq @ u, (self.Nq @ u) / Yq
+        """(e_r, e_t) at the quadrature points; u may be (ndof,) or a batch (..., ndof), one state per row."""
+        return u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
 
     def internal_force(self, u: np.ndarray) -> np.ndarray:
         """f(u) = dV/du; u may be (ndof,) or a batch (..., ndof), one state per row."""
-        e_r, e_t = u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
+        e_r, e_t = self.strains(u)
         P_r, P_t = _stresses(e_r, e_t, self.beta)
         wY2 = self.wq * self.Yq**2
         return (wY2 * P_r) @ self.Dq + (wY2 * 2.0 * P_t / self.Yq) @ self.Nq
 
     def stiffness(self, u: np.ndarray) -> np.ndarray:
         """Tangent stiffness d f / d u; u may be (ndof,) or a batch (..., ndof), giving (..., ndof, ndof)."""
-        e_r, e_t = u @ self.Dq.T, (u @ self.Nq.T) / self.Yq
+        e_r, e_t = self.strains(u)
         W = np.concatenate(_tangents(e_r, e_t, self.beta), axis=-1)
         return (W @ self._stiffness_blocks).reshape(u.shape[:-1] + (self.ndof, self.ndof))
 
@@ -163,15 +162,13 @@ class RadialGrid:
         return np.concatenate([(wY2 * b).reshape(self.Yq.size, -1) for b in blocks])
 
     def strain_energy(self, u: np.ndarray) -> np.ndarray | float:
-        """V = int W Y^2 dY (per 4 pi mu R_I^3); u (ndof,) or (ndof, m)."""
+        """V = int W Y^2 dY (per 4 pi mu R_I^3); u (ndof,) or a batch (..., ndof)."""
         e_r, e_t = self.strains(u)
-        wY2 = self.wq * self.Yq**2
-        W = strain_energy_density(e_r, e_t, self.beta)
-        return wY2 @ W
+        return strain_energy_density(e_r, e_t, self.beta) @ (self.wq * self.Yq**2)
 
     def kinetic_energy(self, v: np.ndarray) -> np.ndarray | float:
-        """T = 1/2 v^T M v (per 4 pi mu R_I^3); v (ndof,) or (ndof, m)."""
-        return 0.5 * np.sum(v * (self.M @ v), axis=0)
+        """T = 1/2 v^T M v (per 4 pi mu R_I^3); v (ndof,) or a batch (..., ndof)."""
+        return 0.5 * np.sum(v * (v @ self.M), axis=-1)
 
 
 def radial_grid(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS, degree: int = DEFAULT_DEGREE) -> RadialGrid:
