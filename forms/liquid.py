@@ -55,11 +55,17 @@ class Liquid:
         """Equivalent radius of the outer face, units R_I."""
         return (3.0 * values["outer_volume"] / (4.0 * math.pi)) ** (1.0 / 3.0)
 
+    @staticmethod
+    def motion(values: dict[str, float]) -> tuple[float, float, float]:
+        """(R, R_t, R_tt) of the outer face's equivalent sphere from V, V_t, V_tt (V = 4/3 pi R^3)."""
+        R = Liquid.radius(values)
+        R_t = values["outer_volume_rate"] / (4.0 * math.pi * R**2)
+        return R, R_t, (values["outer_volume_acceleration"] / (4.0 * math.pi * R) - 2.0 * R_t**2) / R
+
     def wall_pressure(self, values: dict[str, float], time: float) -> float:
         """p_L/mu at the wall from V, V_t, V_tt."""
-        R = self.radius(values)
-        R_t = values["outer_volume_rate"] / (4.0 * math.pi * R**2)
-        inertial = self.density * (values["outer_volume_acceleration"] / (4.0 * math.pi * R) - 0.5 * R_t**2)
+        R, R_t, R_tt = self.motion(values)
+        inertial = self.density * (R * R_tt + 1.5 * R_t**2)
         return inertial + 4.0 * self.viscosity * R_t / R + self.far_field(time)
 
     def update(self, values: dict[str, float], time: float) -> None:

@@ -40,7 +40,8 @@ def _period_in_water(added_mass: bool) -> tuple[float, float]:
     shell = build_shell(MPI.COMM_WORLD, RATIO, mesh_size=0.1)
     disc = discretise(shell, 2, 4)
     material = NeoHookean(NU / (1 - 2 * NU))
-    pairs = liquid_shapes.shape_added_mass(disc, WATER, RATIO, 16)
+    loading = liquid_shapes.shape_loading(disc, WATER, RATIO, 16)  # without a liquid term: the reference mass
+    pairs = loading.pairs
     exact = sphere_modes.spheroidal_frequencies(2, RATIO, NU, liquid=WATER)[0]
     stiffness, mass, bcs = modal_forms(disc, (material,))
     K = compat.assemble_matrix(stiffness, bcs, diagonal=1.0)
@@ -52,7 +53,7 @@ def _period_in_water(added_mass: bool) -> tuple[float, float]:
     compat.scatter_forward(disc.u)
     period = 2 * math.pi / exact
     settings = DynamicsSettings(time_step=period / STEPS_PER_PERIOD, end_time=1.6 * period, rho_inf=1.0)
-    dynamics = Elastodynamics(disc, (material,), settings, Timings(), added_mass=pairs if added_mass else ())
+    dynamics = Elastodynamics(disc, (material,), settings, Timings(), added_mass=loading if added_mass else None)
     times, coordinate = [0.0], [1.0]
     norm = shape.dot(shape)
 

@@ -57,6 +57,7 @@ from workbench.core.failures import StudyFailure
 from workbench.fem import compat
 from workbench.fem.coupling import GlobalCoupling, LowRankOperator, WoodburyInverse
 from workbench.fem.discretisation import Discretisation
+from workbench.fem.liquid_shapes import ShapeLoading
 from workbench.solvers.newton import KSP_REASONS, SNES_REASONS, NewtonSettings, QuadratureMin, Timings
 from workbench.solvers.prefixes import unique_prefix
 
@@ -147,14 +148,15 @@ class Elastodynamics:
 
     def __init__(self, disc: Discretisation, terms: tuple, settings: DynamicsSettings, timings: Timings,
                  rate_terms: Callable[[object, object], tuple] | None = None,
-                 added_mass: list[tuple[float, PETSc.Vec]] = ()):
+                 added_mass: ShapeLoading | None = None):
         """``rate_terms(velocity, acceleration)`` builds the terms that need u_t or u_tt (liquid, viscosity).
 
         Volume-coupled terms among them (gas, liquid; workbench.fem.coupling) are
         updated before each residual and add their rank-one parts to the
-        Jacobian. ``added_mass``: fixed (c, b) pairs of a mass sum c b b^T that
-        no form carries (the liquid's added mass of the shapes,
-        workbench.fem.liquid_shapes): the residual gains sum c (b . u_tt) b.
+        Jacobian. ``added_mass``: the liquid's load on the shapes that no form
+        carries (workbench.fem.liquid_shapes.ShapeLoading, rank one per
+        harmonic b): the residual gains sum (m b.u_tt + d b.u_t + k b.u) b with
+        the coefficients of the breathing motion at the step.
         With either, the Jacobian is the sparse matrix plus those rank-one
         terms, solved exactly by the Woodbury identity on the sparse part's
         factorisation (workbench.fem.coupling.WoodburyInverse)."""
@@ -177,10 +179,9 @@ class Elastodynamics:
         if not viscous.empty():
             jacobian += self._shift_v * viscous
         self.coupling = GlobalCoupling(self.terms, disc)
-        self.added_mass = list(added_mass)
-        # the added mass's part of the residual, sum c (b . u_tt) b, as two dense products with one reduction
-        self._added_B = np.column_stack([b.getArray(readonly=True) for _, b in self.added_mass]) if self.added_mass else None
-        self._added_c = np.array([c for c, _ in self.added_mass])
+        self.added_mass = added_mass
+        # the shapes' part of the residual, sum (m b.u_tt + d b.u_t + k b.u) b, as two dense products, one reduction
+        self._added_B = np.column_stack([b.getArray(readonly=True) for _, b in added_mass.pairs]) if added_mass else None
         self._residual = compat.compile_form(form)
         self._jacobian = compat.compile_form(jacobian)
         self.kinetic = compat.compile_form(self.inertia.kinetic_energy(disc.ctx, self.velocity))
@@ -237,7 +238,7 @@ class Elastodynamics:
 
     @property
     def _low_rank(self) -> bool:
-        return bool(self.coupling) or bool(self.added_mass)
+        return bool(self.coupling) or self.added_mass is not None
 
     def _configure_woodbury(self, ksp: PETSc.KSP) -> None:
         """The Jacobian's inverse by Woodbury on the scene's solver of the sparse part: exact in one application
@@ -297,8 +298,10 @@ class Elastodynamics:
             self.coupling.update(t)
         compat.assemble_residual(F, self._residual, self._jacobian, self.disc.bcs, U)
         if self._added_B is not None:
-            coefficients = self.disc.comm.allreduce(self._added_B.T @ A.getArray(readonly=True))
-            F.getArray()[:] += self._added_B @ (self._added_c * coefficients)
+            states = np.column_stack([X.getArray(readonly=True) for X in (A, V, U)])
+            b_a, b_v, b_u = self.disc.comm.allreduce(self._added_B.T @ states).T
+            mass, damping, stiffness = self.added_mass.factors(self.coupling.values if self.coupling else None)
+            F.getArray()[:] += self._added_B @ (mass * b_a + damping * b_v + stiffness * b_u)
         self.timings.assemble_residual += time.perf_counter() - start
         self.timings.residual_evaluations += 1
 
@@ -317,8 +320,11 @@ class Elastodynamics:
         if self._low_rank:
             if self.coupling:
                 self.coupling.update(t)
-            self._operator.pairs = (self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
-                                    + [(shift_a * c, b) for c, b in self.added_mass])
+            self._operator.pairs = self.coupling.rank_one(stiffness=1.0, damping=shift_v, mass=shift_a)
+            if self.added_mass is not None:
+                mass, damping, stiffness = self.added_mass.factors(self.coupling.values if self.coupling else None)
+                self._operator.pairs += [(shift_a * m + shift_v * d + k, b) for m, d, k, (_, b)
+                                         in zip(mass, damping, stiffness, self.added_mass.pairs)]
         self.timings.assemble_jacobian += time.perf_counter() - start
         self.timings.jacobian_evaluations += 1
 

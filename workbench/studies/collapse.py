@@ -139,18 +139,19 @@ class ReferenceMotion:
         return motion
 
 
-def shape_added_mass(model: Model, problem: ShellProblem, log) -> list:
-    """The liquid's added mass of the shapes of degree 1..liquid_shapes.max_degree (on top of the breathing motion's
-    Rayleigh-Plesset pressure, forms.liquid.Liquid), about the reference sphere R_O: the state the shell
-    oscillates about, and the same for a run resumed from any step."""
+def shape_loading(model: Model, problem: ShellProblem, log) -> liquid_shapes.ShapeLoading:
+    """The liquid's load on the shapes of degree 1..liquid_shapes.max_degree (on top of the breathing motion's
+    Rayleigh-Plesset pressure, forms.liquid.Liquid): about the breathing sphere, built on the reference sphere R_O
+    (the same for a run resumed from any step)."""
     start = time.perf_counter()
     degree = liquid_shapes.max_degree(model)
-    pairs = liquid_shapes.shape_added_mass(problem.disc, model.effects.liquid.density_ratio,
-                                           model.geometry.outer_ratio, degree, deformed=False)
+    loading = liquid_shapes.shape_loading(problem.disc, model.effects.liquid.density_ratio, model.geometry.outer_ratio,
+                                          degree)
     problem.timings.compile += time.perf_counter() - start
-    log(f"liquid: added mass of the shapes of degree 1..{degree} on the outer face ({len(pairs)} rank-one terms of "
-        f"the mass beside the breathing motion's; a solve with one right-hand side each after every factorisation)")
-    return pairs
+    log(f"liquid: the shapes of degree 1..{degree} on the outer face carry its added mass and Plesset's coupling to "
+        f"the breathing motion ({len(loading.pairs)} rank-one terms; a solve with one right-hand side each after every "
+        f"factorisation)")
+    return loading
 
 
 def run(scene: Scene, out: RunOutput) -> dict:
@@ -182,7 +183,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     settings = dynamics_settings(model.numerics, dt, end)
     rate_terms = (lambda velocity, acceleration: effects.dynamic_terms(model.effects, disc, velocity, acceleration)) \
         if model.effects.active else None
-    added_mass = shape_added_mass(model, problem, log) if model.effects.liquid else []
+    added_mass = shape_loading(model, problem, log) if model.effects.liquid else None
     dynamics = Elastodynamics(disc, (problem.material,), settings, problem.timings, rate_terms=rate_terms,
                               added_mass=added_mass)
     writer = FieldWriter(disc, problem.material, out.directory, warn=out.warn) if scene.output.fields else None
