@@ -34,6 +34,7 @@ from workbench.fem import compat
 from workbench.fem.discretisation import Discretisation
 from workbench.fem.modal import modal_forms
 from workbench.post.modeshapes import ModeClassifier, mirror_octant, real_harmonics
+from workbench.post.timeseries import zero_crossings
 from workbench.solvers.eigen import count_below, solve_eigenproblem
 
 MAX_DEGREE = 16
@@ -123,6 +124,46 @@ def growth_report(t: np.ndarray, spread: np.ndarray, degrees: dict[int, np.ndarr
         "dominant_degree": dominant,
         "degrees": {str(n): v for n, v in per_degree.items()},
     }
+
+
+def non_spherical_past(metrics: dict, growth: dict, t: np.ndarray, inner: np.ndarray) -> tuple[dict, list[str]]:
+    """The metrics with every value read after the non-spherical flag set to None (not a spherical answer),
+    and the names of those values."""
+    flag = growth["flag_time"]
+    crossings = zero_crossings(t, inner)
+    read_at = {"collapse_time": metrics["collapse_time"], "outer_collapse_time": metrics["outer_collapse_time"],
+               "period": crossings[2] if metrics["period"] is not None else None}
+    dropped = [key for key, when in read_at.items() if when is not None and when > flag]
+    kept = {**metrics, **{key: None for key in dropped}}
+    kept["min_inner_displacement"] = float(np.min(inner[t <= flag]))
+    return kept, dropped
+
+
+def flag_note(growth: dict, dropped: list[str]) -> str:
+    """The log line of a flagged run: what grew, when it was flagged, what the modal check says, what is not reported."""
+    degree = growth["seeded_degree"] or growth["dominant_degree"]
+    unstable = growth["modal_check"]["unstable"]
+    return (f"note: non-spherical motion grew from {growth['initial_spread']:.2g} to {growth['max_spread']:.2g} R_I (RMS "
+            f"over the inner face; {'the seeded ' if growth['seeded_degree'] else ''}degree {degree} by a factor "
+            f"{growth['degrees'][str(degree)]['growth_factor']:.3g}, the largest now degree {growth['dominant_degree']}), "
+            f"flagged at t = {growth['flag_time']:.4g} (RMS above {FLAG_FRACTION:.0%} of the largest "
+            f"displacement); "
+            + ("the most compressed state is unstable (dynamic buckling)" if unstable else
+               "the most compressed state is stable: not buckling, a parametric or mesh-coupled transfer into those modes")
+            + "; " + (f"{', '.join(dropped)} read after the flag {'is' if len(dropped) == 1 else 'are'} not reported (null)"
+                      if dropped else "every reported time was read before the flag")
+            + "; the degree amplitudes are in history.csv")
+
+
+def buckling_context(history) -> str:
+    """A sentence for a failed step when the non-spherical part of the motion had grown: the shell buckled."""
+    spread = history.column("inner_spread")
+    amplitude = abs(history.rows[0]["inner_radial_displacement"])
+    if not amplitude or spread.max() < 0.01 * amplitude:
+        return ""
+    return (f". Before the failure the non-spherical motion had grown from {spread[0]:.2g} to {spread[-1]:.2g} R_I "
+            f"(RMS over the inner face, {spread[-1] / amplitude:.1%} of the initial displacement): the compressed shell "
+            f"was buckling, so a spherical answer does not exist past this point (history.csv, inner_spread)")
 
 
 def modal_check(disc: Discretisation, material, state, omega_reference: float, log) -> dict:

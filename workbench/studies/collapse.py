@@ -36,7 +36,7 @@ from workbench.fem.fields import FieldWriter
 from workbench.fem.problem import ShellProblem, build, dynamics_settings
 from workbench.post import nonspherical, plots, renders
 from workbench.post.recorders import Snapshots
-from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics, zero_crossings
+from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
@@ -213,7 +213,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
                                       "more steps per period", resume, recorder.snapshots)
     except DynamicsError as error:
-        raise DynamicsError(f"{error}{buckling_context(history)}") from None
+        raise DynamicsError(f"{error}{nonspherical.buckling_context(history)}") from None
     newton = newton_statistics(history.column("newton_iterations")[1:],
                                problem.timings.jacobian_evaluations - jacobians_before)
     if newton["newton_iterations_per_step"] is not None:
@@ -258,8 +258,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"1D nonlinear reference: collapse time {reached}"
             + (f" (computed to t = {reference_end:.4g}, {REFERENCE_PERIODS} periods)" if reference_end < end else ""))
     if growth["flagged"]:
-        metrics, dropped = non_spherical_past(metrics, growth, t, inner)
-        log(flag_note(growth, dropped))
+        metrics, dropped = nonspherical.non_spherical_past(metrics, growth, t, inner)
+        log(nonspherical.flag_note(growth, dropped))
     results = {
         **metrics,
         "collapse_time_s": metrics["collapse_time"] * tau if metrics["collapse_time"] is not None else None,
@@ -350,46 +350,6 @@ def bubble_comparison(scene: Scene, model: Model, bubble, root: complex, results
     log("against the linear shell-gas-liquid reference: " + ", ".join(
         f"{key} {results[key]:.6g} (error {value:.2e})" for key, value in error["bubble_linear"].items() if value is not None))
     return reference, error
-
-
-def non_spherical_past(metrics: dict, growth: dict, t: np.ndarray, inner: np.ndarray) -> tuple[dict, list[str]]:
-    """The metrics with every value read after the non-spherical flag set to None (not a spherical answer),
-    and the names of those values."""
-    flag = growth["flag_time"]
-    crossings = zero_crossings(t, inner)
-    read_at = {"collapse_time": metrics["collapse_time"], "outer_collapse_time": metrics["outer_collapse_time"],
-               "period": crossings[2] if metrics["period"] is not None else None}
-    dropped = [key for key, when in read_at.items() if when is not None and when > flag]
-    kept = {**metrics, **{key: None for key in dropped}}
-    kept["min_inner_displacement"] = float(np.min(inner[t <= flag]))
-    return kept, dropped
-
-
-def flag_note(growth: dict, dropped: list[str]) -> str:
-    """The log line of a flagged run: what grew, when it was flagged, what the modal check says, what is not reported."""
-    degree = growth["seeded_degree"] or growth["dominant_degree"]
-    unstable = growth["modal_check"]["unstable"]
-    return (f"note: non-spherical motion grew from {growth['initial_spread']:.2g} to {growth['max_spread']:.2g} R_I (RMS "
-            f"over the inner face; {'the seeded ' if growth['seeded_degree'] else ''}degree {degree} by a factor "
-            f"{growth['degrees'][str(degree)]['growth_factor']:.3g}, the largest now degree {growth['dominant_degree']}), "
-            f"flagged at t = {growth['flag_time']:.4g} (RMS above {nonspherical.FLAG_FRACTION:.0%} of the largest "
-            f"displacement); "
-            + ("the most compressed state is unstable (dynamic buckling)" if unstable else
-               "the most compressed state is stable: not buckling, a parametric or mesh-coupled transfer into those modes")
-            + "; " + (f"{', '.join(dropped)} read after the flag {'is' if len(dropped) == 1 else 'are'} not reported (null)"
-                      if dropped else "every reported time was read before the flag")
-            + "; the degree amplitudes are in history.csv")
-
-
-def buckling_context(history) -> str:
-    """A sentence for a failed step when the non-spherical part of the motion had grown: the shell buckled."""
-    spread = history.column("inner_spread")
-    amplitude = abs(history.rows[0]["inner_radial_displacement"])
-    if not amplitude or spread.max() < 0.01 * amplitude:
-        return ""
-    return (f". Before the failure the non-spherical motion had grown from {spread[0]:.2g} to {spread[-1]:.2g} R_I "
-            f"(RMS over the inner face, {spread[-1] / amplitude:.1%} of the initial displacement): the compressed shell "
-            f"was buckling, so a spherical answer does not exist past this point (history.csv, inner_spread)")
 
 
 def fitted_decay_rate(t: np.ndarray, displacement: np.ndarray, log) -> float | None:
