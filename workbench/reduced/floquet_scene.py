@@ -1,4 +1,5 @@
-"""The scene keys and derived values the two Floquet studies (shape-stability, stability-map) share."""
+"""The scene keys, checks and derived values the Floquet models share (the shape-stability and stability-map
+studies, and the collapse study's periodic start)."""
 
 from __future__ import annotations
 
@@ -22,3 +23,16 @@ def degree_range(scene: Scene) -> range:
 def liquid_ratio(scene: Scene) -> float:
     """rho_L / rho of the scene's liquid (0: vacuum)."""
     return scene.liquid.density / scene.material.density if scene.liquid is not None else 0.0
+
+
+def require_driven_shell(scene: Scene, what: str) -> None:
+    """The driven Floquet model's shell: in an inviscid liquid, stress-free at rest (no inner pressure); ValueError
+    naming the key otherwise. ``what`` names the model in the message (e.g. "the stability map")."""
+    source = scene.source
+    if scene.liquid is None:
+        raise ValueError(f"{source}: [liquid]: {what} is of a shell driven through a liquid; add a [liquid] table with "
+                         "its density")
+    if scene.liquid.viscosity:
+        raise ValueError(f"{source}: liquid.viscosity: {what} models an inviscid liquid; set 0 or remove the key")
+    if scene.load.inner_pressure:
+        raise ValueError(f"{source}: load.inner_pressure: {what} drives the shell about its stress-free state; set 0")

@@ -29,7 +29,7 @@ from workbench.core.results import relative_error
 from workbench.core.scene import Scene
 from workbench.core.schema import field, ge, gt, le
 from workbench.reduced import driven_shapes, shape_stability
-from workbench.reduced.floquet_scene import DEGREES, degree_range, liquid_ratio
+from workbench.reduced.floquet_scene import DEGREES, degree_range, liquid_ratio, require_driven_shell
 from workbench.references import sphere_modes
 from workbench.studies.base import Study
 
@@ -43,16 +43,8 @@ def _axes(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 def validate(scene: Scene) -> None:
     """An inviscid liquid around a shell at rest, increasing ranges and whole point counts."""
     degree_range(scene)
+    require_driven_shell(scene, "the stability map")
     source = scene.source
-    if scene.liquid is None:
-        raise ValueError(f"{source}: [liquid]: the stability map is of a shell driven through a liquid; add a [liquid] "
-                         "table with its density")
-    if scene.liquid.viscosity:
-        raise ValueError(f"{source}: liquid.viscosity: the stability map models an inviscid liquid; set 0 or remove "
-                         "the key")
-    if scene.load.inner_pressure:
-        raise ValueError(f"{source}: load.inner_pressure: the stability map drives the shell about its stress-free "
-                         "state; set 0")
     for key, unit in (("frequency_range", "Hz"), ("amplitude_range", "Pa")):
         values = list(getattr(scene.study, key))
         if len(values) != 2 or not values[0] < values[1]:

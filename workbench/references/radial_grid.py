@@ -110,6 +110,12 @@ def _gll_nodes(degree: int) -> np.ndarray:
     return np.concatenate([[-1.0], np.sort(inner), [1.0]])
 
 
+def _lagrange_coefficients(degree: int) -> np.ndarray:
+    """The Lagrange basis on the GLL points through the Legendre Vandermonde matrix: column i holds the Legendre
+    coefficients of basis function i on [-1, 1]."""
+    return np.linalg.inv(npleg.legvander(_gll_nodes(degree), degree))
+
+
 @dataclass(frozen=True, eq=False)
 class RadialGrid:
     """Lagrange P_degree elements on [1, Y_O] with the quadrature operators of the energy.
@@ -170,6 +176,16 @@ class RadialGrid:
         """T = 1/2 v^T M v (per 4 pi mu R_I^3); v (ndof,) or a batch (..., ndof)."""
         return 0.5 * np.sum(v * (v @ self.M), axis=-1)
 
+    def values_at(self, u: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """The field of nodal values u (ndof,) at the radii Y (clipped to [1, Y_O]): its Lagrange interpolant."""
+        Y = np.clip(np.asarray(Y, dtype=float), 1.0, self.outer_ratio)
+        length = (self.outer_ratio - 1.0) / self.elements
+        element = np.minimum(((Y - 1.0) / length).astype(int), self.elements - 1)
+        xi = 2.0 * (Y - 1.0 - element * length) / length - 1.0
+        basis = npleg.legvander(xi, self.degree) @ _lagrange_coefficients(self.degree)  # (points, degree + 1)
+        local = u[element[:, None] * self.degree + np.arange(self.degree + 1)]
+        return np.sum(basis * local, axis=1)
+
 
 def radial_grid(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS, degree: int = DEFAULT_DEGREE) -> RadialGrid:
     """Build the P_degree Lagrange discretisation of [1, Y_O] with `elements` equal elements."""
@@ -179,8 +195,7 @@ def radial_grid(outer_ratio: float, nu: float, elements: int = DEFAULT_ELEMENTS,
     if elements < 1 or degree < 1:
         raise ValueError(f"need elements >= 1 and degree >= 1, got {elements}, {degree}")
     xi = _gll_nodes(degree)
-    # Lagrange basis on the GLL points through the Legendre Vandermonde matrix.
-    coef = np.linalg.inv(npleg.legvander(xi, degree))  # column i: Legendre coefficients of basis i
+    coef = _lagrange_coefficients(degree)
     xq, wq_ref = npleg.leggauss(degree + 5)
     phi = npleg.legvander(xq, degree) @ coef
     dphi = np.column_stack([npleg.legval(xq, npleg.legder(coef[:, i])) for i in range(degree + 1)])

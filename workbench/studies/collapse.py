@@ -29,14 +29,15 @@ from workbench.core.model import Model, resolve
 from workbench.core.outputs import RunOutput, sleeping_barrier
 from workbench.core.results import relative_errors
 from workbench.core.scene import Scene
-from workbench.core.schema import field
+from workbench.core.schema import field, ge
 from workbench.core.spherical import bubble_reference, rest_displacements
-from workbench.fem import compat, effects, liquid_shapes
+from workbench.fem import compat, effects, liquid_shapes, radial_state
 from workbench.fem.fields import FieldWriter
 from workbench.fem.problem import ShellProblem, build, dynamics_settings
 from workbench.post import nonspherical, plots, renders
 from workbench.post.recorders import Snapshots
 from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics
+from workbench.reduced import driven_start
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
@@ -49,6 +50,8 @@ METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displace
 #: The 1D reference runs at most this many linear periods (its metrics are read in the first 1.5; an explicit
 #: step below the thickness modes costs about 1 s a period).
 REFERENCE_PERIODS = 3
+#: The largest study.shape_noise, as a fraction of the shell's thickness: a seed, not a deformation.
+NOISE_LIMIT = 0.1
 #: The animation of the run's snapshots (with ParaView and imageio).
 ANIMATION = "collapse.gif"
 
@@ -59,6 +62,12 @@ def validate(scene: Scene) -> None:
     checks.check_below_limit(scene)
     checks.check_checkpoints(scene)
     checks.time_settings(resolve(scene), breathing_root(scene).real)
+    if scene.study.start == "periodic":
+        driven_start.check(scene)
+    if scene.study.shape_noise > NOISE_LIMIT * scene.thickness:
+        raise ValueError(f"{scene.source}: study.shape_noise: {scene.study.shape_noise:.3g} m is not a small "
+                         f"perturbation of this shell; keep it below {NOISE_LIMIT:.0%} of the thickness "
+                         f"({NOISE_LIMIT * scene.thickness:.3g} m)")
 
 
 def breathing_root(scene: Scene) -> complex:
@@ -139,6 +148,15 @@ class ReferenceMotion:
         return motion
 
 
+def shape_degrees(model: Model) -> range:
+    """The shape degrees a run records, seeds with shape noise and compares with Floquet: 2 up to the recorded
+    harmonics' degree, and with a liquid up to the degree its added mass reaches."""
+    top = nonspherical.MAX_DEGREE
+    if model.effects.liquid:
+        top = max(2, min(top, liquid_shapes.max_degree(model)))
+    return range(2, top + 1)
+
+
 def shape_loading(model: Model, problem: ShellProblem, log) -> liquid_shapes.ShapeLoading:
     """The liquid's load on the shapes of degree 1..liquid_shapes.max_degree (on top of the breathing motion's
     Rayleigh-Plesset pressure, forms.liquid.Liquid): about the breathing sphere, built on the reference sphere R_O
@@ -171,6 +189,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if bubble:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
+    start = driven_start.periodic_start(scene, shape_degrees(model), log) if scene.study.start == "periodic" else None
     problem = build(model, out.comm, log)
     checkpoints = Checkpointing(out, problem.disc.V, scene)
 
@@ -190,7 +209,14 @@ def run(scene: Scene, out: RunOutput) -> dict:
     recorder = CollapseRecorder(out.history(), problem, dynamics, model, Snapshots(writer, scene.output.snapshot_every))
     history = recorder.history
     files = checkpoints.open_outputs(resume, history, writer)
-
+    initial = resume
+    if start is not None and resume is None:
+        initial = radial_state.radial_start(disc, dynamics.velocity, start.grid, start.u, start.v, start.a, dt)
+    if resume is None and scene.study.shape_noise:
+        degrees = shape_degrees(model)
+        initial = radial_state.add_shape_noise(disc, initial, scene.study.shape_noise / model.scales.length_m, degrees)
+        log(f"shape noise: every degree {degrees[0]}..{degrees[-1]} seeded with an RMS radial displacement of "
+            f"{scene.study.shape_noise:.3g} m ({scene.study.shape_noise / model.scales.length_m:.3g} R_I) at t = 0")
     if resume is None:
         recorder.record(0, 0.0, 0)
     reuse = f"LU reused for {settings.refactor_every} Newton iterations" if settings.lags_jacobian else "LU every iteration"
@@ -211,7 +237,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     try:
         jacobians_before = problem.timings.jacobian_evaluations
         steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
-                                      "more steps per period", resume, recorder.snapshots)
+                                      "more steps per period", initial, recorder.snapshots)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{nonspherical.buckling_context(history)}") from None
     newton = newton_statistics(history.column("newton_iterations")[1:],
@@ -275,6 +301,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     }
     if model.effects.liquid:
         results["liquid_max_degree"] = liquid_shapes.max_degree(model)
+    if start is not None:
+        admitted = {n: a for n, a in recorder.degrees().items() if a.max() > nonspherical.ROUND_OFF}
+        results["floquet"] = driven_start.comparison(start, t, admitted, log)
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
         reference, error = bubble_comparison(scene, model, bubble, root, results, linear, t, inner, log)
@@ -381,6 +410,14 @@ STUDY = Study(
     target_error=5e-3, validate=validate, run=run, plots=plots.collapse_plots,
     fields=(
         *TIME_STEPPING,
+        field("study.start", ("rest", "periodic"), "", "rest",
+              doc="collapse: `rest` releases the shell from rest (inflated, or at its rest state when driven); "
+                  "`periodic` (with [ultrasound] and an inviscid [liquid], no inner pressure) starts it on the periodic "
+                  "radial motion of its drive and sets each degree's Floquet growth beside the run's"),
+        field("study.shape_noise", float, "m", 0.0, ge(0),
+              doc="collapse: seed every shape degree n = 2..16 (to the liquid's max degree) at t = 0 with this RMS "
+                  "radial displacement (random harmonics of a fixed seed; uniform through the thickness); 0: none "
+                  "beyond the mesh's own"),
         field("study.stability_check", bool, "", False,
               doc="collapse: compute the lowest eigenvalues of the tangent stiffness at the most compressed state even "
                   "when no non-spherical growth was flagged (a flagged run always gets this check)"),
