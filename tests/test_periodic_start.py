@@ -175,7 +175,7 @@ def test_a_drive_without_periodic_motion_stops_with_the_reason(tmp_path):
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_periodic_start(tmp_path):
     """The periodic start and the noise are laid on each rank's part of the mesh: the inner face's motion and every
-    degree amplitude after a period agree with the serial run (measured to 1e-10; asserted 1e-6)."""
+    degree amplitude after a period agree with the serial run (to the 12 digits history.csv holds; asserted 1e-6)."""
     summaries_serial_and_two_ranks(tmp_path, SCENE, COARSE_OCTANT + drive_settings(23e6, 1))
     serial, parallel = (history(tmp_path / f"n{ranks}") for ranks in (1, 2))
     assert parallel["inner_radial_displacement"] == pytest.approx(serial["inner_radial_displacement"], rel=1e-6,
@@ -183,3 +183,23 @@ def test_two_ranks_give_the_serial_periodic_start(tmp_path):
     for n in (2, 4, 6):
         key = f"inner_degree_{n}"
         assert parallel[key][-1] == pytest.approx(serial[key][-1], rel=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("frequency, unstable", [(22e6, [4]), (23e6, [])])
+def test_3d_runs_lie_on_the_maps_side_of_degree_fours_tongue(tmp_path, frequency, unstable):
+    """The octant in water at 40 kPa, started on the periodic motion with every degree seeded at 1e-5 R_I, for 30
+    drive periods: at 22 MHz, inside degree 4's principal tongue (the map: 1.1013 a period, every other degree
+    stable), degree 4 grows by 14 and by 1.1004 a period over the second half, within 0.2 % of the multiplier
+    (asserted 0.5 %, a twentieth of its excess; without Plesset's moving-sphere terms the run gave 1.070); at
+    23 MHz, beside the tongue (the map: every degree stable), no degree grows beyond its seeded beat (degree 4 by
+    1.3 at most). Both runs' verdicts agree with the map's for every degree the octant admits."""
+    summary = run_in_process(tmp_path, drive_settings(frequency, 30) + ["geometry.sector=\"octant\"", "geometry.mesh_size=0"],
+                             SCENE)  # the octant's default mesh, h = 0.08 R_I
+    assert summary["converged"], summary.get("failure")
+    report = summary["results"]["floquet"]
+    assert report["agree"], report
+    assert report["unstable_degrees"] == unstable and report["growing_degrees"] == unstable
+    for n in unstable:
+        row = report["degrees"][str(n)]
+        assert row["fitted_growth_per_period"] == pytest.approx(row["floquet_growth_per_period"], rel=5e-3)

@@ -8,11 +8,12 @@ of the periodic motion (driven_shapes, the stability map) does not have. With
 periodic motion instead: the 1D radial grid's state at t = 0, found by
 shooting as for the map, laid on the mesh as the radial field u_r(|X|) X/|X|
 with its velocity and acceleration. The same model gives each degree's
-Floquet multipliers about that motion; the summary sets them beside the
-growth per drive cycle of the 3D run's degree amplitudes (the slope of the
-logarithm of each cycle's largest amplitude, over the run's second half,
-where the mesh's forcing of every degree at about 1e-6 R_I has given way to
-the growth of an unstable one).
+Floquet multipliers about that motion; the summary sets them beside the 3D
+run's degree amplitudes, seeded by ``study.shape_noise`` far above the mesh's
+own forcing (1e-9..1e-6 R_I): a degree grows in the run when its largest
+amplitude in the last drive period is GROWTH_FACTOR times that in the first,
+and its growth a period is the slope of the logarithm of each period's
+largest amplitude over the run's second half.
 """
 
 from __future__ import annotations
