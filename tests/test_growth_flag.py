@@ -35,3 +35,15 @@ def test_a_released_shell_is_flagged_when_its_shape_passes_one_percent():
     assert first == pytest.approx(np.log(500.0), abs=T[1])
     assert report["degrees"]["4"]["growth_factor"] == pytest.approx(np.exp(10.0), rel=1e-12)
     assert report["dominant_degree"] == 4
+
+
+@pytest.mark.fast
+def test_a_seeded_shell_is_flagged_when_its_shapes_grow_not_for_the_seed():
+    """Driven with every shape seeded at 3e-5 R_I (above 1 % of a 2e-3 R_I amplitude from the start), a seed that
+    only beats is not flagged; one growing by 1.3 a time unit is flagged once it has doubled, ln(2)/ln(1.3) in."""
+    displacement = 2e-3 * np.sin(T)
+    beating = 3e-5 * (1 + 0.3 * np.sin(0.7 * T))
+    assert not growth_report(T, beating, {2: beating}, displacement)["flagged"]
+    growing = 3e-5 * 1.3 ** T
+    report = growth_report(T, growing, {2: growing}, displacement)
+    assert report["flagged"] and report["flag_time"] == pytest.approx(np.log(2) / np.log(1.3), abs=T[1])

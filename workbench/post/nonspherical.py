@@ -12,8 +12,9 @@ of the face; the deformation modes are n >= 2.
 A breathing shell compressed past its buckling pressure lets these grow; the
 run is then flagged when the non-spherical RMS exceeds ``FLAG_FRACTION`` of
 the largest radial displacement of the run (the initial one for a released
-shell, the driven amplitude for one driven from rest), and the values read after that time are not
-reported as the spherical answer. The modal check takes the most compressed
+shell, the driven amplitude for one driven from rest) and twice its own value
+at t = 0 (a run seeded with shape noise starts above the first), and the
+values read after that time are not reported as the spherical answer. The modal check takes the most compressed
 state and counts the negative eigenvalues of K phi = omega^2 M phi, K the
 tangent stiffness of the elastic energy there (workbench.solvers.eigen), with the
 lowest modes classified by shape (rigid rotations of a stressed free shell
@@ -40,6 +41,8 @@ from workbench.solvers.eigen import count_below, solve_eigenproblem
 MAX_DEGREE = 16
 #: Non-spherical RMS of the inner face, as a fraction of the largest inner radial displacement, that flags buckling.
 FLAG_FRACTION = 0.01
+#: ... and this times the spread at t = 0: a seeded shell is flagged once its shapes grow, not for the seed.
+SEEDED_GROWTH = 2.0
 #: Amplitudes (R_I) below this are round-off: the degree is absent (an octant's odd degrees).
 ROUND_OFF = 1e-13
 #: Eigenpairs computed near the shift in the modal check.
@@ -100,8 +103,9 @@ def growth_report(t: np.ndarray, spread: np.ndarray, degrees: dict[int, np.ndarr
     Growth of a degree: from its smallest amplitude before its largest to that largest (an imperfect
     shell's own degree is partly rounded out by the inflation and passes through a minimum in the
     compression before it grows); rate: the logarithm of the factor over the time between the two.
-    The flag fires at the first time the spread exceeds FLAG_FRACTION max |displacement|."""
-    threshold = FLAG_FRACTION * float(np.max(np.abs(displacement)))
+    The flag fires at the first time the spread exceeds FLAG_FRACTION max |displacement| and SEEDED_GROWTH times
+    the spread at t = 0."""
+    threshold = max(FLAG_FRACTION * float(np.max(np.abs(displacement))), SEEDED_GROWTH * float(spread[0]))
     above = np.nonzero(spread > threshold)[0] if threshold > 0 else np.array([], dtype=int)
     per_degree = {}
     for n, a in degrees.items():
