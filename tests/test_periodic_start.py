@@ -28,10 +28,10 @@ MU, TAU = 20e6, math.sqrt(1100 * 1e-12 / 20e6)  # Pa and s: the scene's shear mo
 COARSE_OCTANT = ["geometry.sector=\"octant\"", "geometry.mesh_size=1.2e-7"]
 
 
-def drive_settings(frequency: float, periods: float, steps: int = 40) -> list[str]:
-    """The scene's drive at ``frequency`` (Hz) for ``periods`` drive periods of ``steps`` steps each."""
-    return [f"ultrasound.frequency={frequency}", f"study.end_time={periods / frequency}",
-            f"study.time_step={1.0 / (steps * frequency)}"]
+def drive_settings(frequency: float, periods: float, steps: int = 40, pressure: float = 40e3) -> list[str]:
+    """A drive of ``pressure`` (Pa) at ``frequency`` (Hz) for ``periods`` drive periods of ``steps`` steps each."""
+    return [f"ultrasound.amplitude={pressure}", f"ultrasound.frequency={frequency}",
+            f"study.end_time={periods / frequency}", f"study.time_step={1.0 / (steps * frequency)}"]
 
 
 def history(summary_dir: Path) -> dict[str, np.ndarray]:
@@ -166,7 +166,7 @@ def test_a_periodic_start_without_a_drive_is_refused(tmp_path):
 def test_a_drive_without_periodic_motion_stops_with_the_reason(tmp_path):
     """At 100 kPa beside the breathing resonance (10.5 MHz) the undamped shell has no periodic motion: the run stops
     before meshing and says why and what to do."""
-    summary = run_in_process(tmp_path, COARSE_OCTANT + ["ultrasound.amplitude=1e5"] + drive_settings(10.5e6, 1), SCENE)
+    summary = run_in_process(tmp_path, COARSE_OCTANT + drive_settings(10.5e6, 1, pressure=1e5), SCENE)
     assert summary["converged"] is False
     assert "no periodic radial motion" in summary["failure"] and "start at rest" in summary["failure"]
 
