@@ -9,6 +9,7 @@ from workbench.core.scene_format import scene_from_dict, schema
 from workbench.core.schema import Field
 from workbench.studies import registry
 from workbench.studies.base import Study
+from workbench.studies.time_stepping import TIME_STEPPING
 
 
 def test_one_study_per_type_in_the_scene_order():
@@ -30,7 +31,8 @@ def test_study_rows_are_its_own():
         for f in s.fields:
             assert f.section == "study" and f.doc and (f.when is None or f.when[0] != "study.type"), f.key
             assert by_key.setdefault(f.key, f) is f, f.key
-    assert registry.study("rupture").fields[1:] == registry.study("collapse").fields[:-1]
+    steps = len(TIME_STEPPING)
+    assert registry.study("rupture").fields[1:] == TIME_STEPPING == registry.study("collapse").fields[:steps]
 
 
 def test_scope_is_checked_against_the_study():
