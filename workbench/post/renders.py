@@ -214,3 +214,36 @@ def mode_frames(modes: list[dict], count: int = MODES_DRAWN) -> list[Frame]:
                   f"{m['kind']} n = {m['degree']}, omega gamma = {m['omega']:.5g} ({m['frequency_hz'] / 1e6:.4g} MHz)")
             for m in elastic]
 
+
+#: The animation of a collapse run's snapshots (with ParaView and imageio).
+ANIMATION = "collapse.gif"
+
+
+class CollapsePictures:
+    """The shell at release, most compressed and flagged, and with ``animation`` every snapshot joined into
+    ANIMATION: drawn by ParaView in one background call, collected by ``wait()``."""
+
+    def __init__(self, rendering: Rendering, directory: Path, movie: list[Frame], log):
+        self.rendering, self.directory, self.movie, self.log = rendering, directory, movie, log
+
+    @classmethod
+    def start(cls, directory: Path, compressed_time: float | None, growth: dict, animation: bool,
+              log) -> CollapsePictures | None:
+        """Start the call; None where ParaView is not installed (the log says so)."""
+        stills = collapse_frames(compressed_time, growth)
+        movie = animation_frames(directory, "fields.xdmf", ANIMATION) if animation else []
+        rendering = start_render(directory, "fields.xdmf", stills + movie, log)
+        return cls(rendering, directory, movie, log) if rendering is not None else None
+
+    def wait(self) -> list[str]:
+        """The file names written."""
+        try:
+            written = self.rendering.wait()
+            shown = [name for name in written if not name.startswith(".")]
+            return shown + (write_animation(self.directory, ANIMATION, self.movie, self.log) if self.movie else [])
+        finally:
+            remove_frames(self.directory, self.movie)
+
+    def cancel(self) -> None:
+        self.rendering.cancel()
+        remove_frames(self.directory, self.movie)

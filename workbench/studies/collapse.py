@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -52,8 +51,6 @@ METRICS = ("collapse_time", "outer_collapse_time", "period", "min_inner_displace
 REFERENCE_PERIODS = 3
 #: The largest study.shape_noise, as a fraction of the shell's thickness: a seed, not a deformation.
 NOISE_LIMIT = 0.1
-#: The animation of the run's snapshots (with ParaView and imageio).
-ANIMATION = "collapse.gif"
 
 
 def validate(scene: Scene) -> None:
@@ -268,8 +265,8 @@ def run(scene: Scene, out: RunOutput) -> dict:
     early = child_processes.spare_core(out.comm)
 
     def draw_pictures() -> None:
-        out.start_background("renders", lambda: CollapsePictures.start(out.directory, recorder.compressed_time, growth,
-                                                                     scene.output.animation, log))
+        out.start_background("renders", lambda: renders.CollapsePictures.start(
+            out.directory, recorder.compressed_time, growth, scene.output.animation, log))
 
     if pictures and early:
         draw_pictures()
@@ -326,36 +323,6 @@ def run(scene: Scene, out: RunOutput) -> dict:
         out.defer("non-spherical plot", lambda: nonspherical.amplitude_plot(out.directory, t, recorder.degrees(), spread, growth))
     problem.timings.add_phase("post_processing", time.perf_counter() - post_start - reference_motion.seconds)
     return study_summary(problem, results, reference, error, files, terms=dynamics.terms)
-
-
-class CollapsePictures:
-    """The shell at release, most compressed and flagged, and with ``animation`` every snapshot joined into
-    ANIMATION: drawn by ParaView in one background call (workbench.post.renders), collected by ``wait()``."""
-
-    def __init__(self, rendering: renders.Rendering, directory: Path, movie: list[renders.Frame], log):
-        self.rendering, self.directory, self.movie, self.log = rendering, directory, movie, log
-
-    @classmethod
-    def start(cls, directory: Path, compressed_time: float | None, growth: dict, animation: bool,
-              log) -> CollapsePictures | None:
-        """Start the call; None where ParaView is not installed (the log says so)."""
-        stills = renders.collapse_frames(compressed_time, growth)
-        movie = renders.animation_frames(directory, "fields.xdmf", ANIMATION) if animation else []
-        rendering = renders.start_render(directory, "fields.xdmf", stills + movie, log)
-        return cls(rendering, directory, movie, log) if rendering is not None else None
-
-    def wait(self) -> list[str]:
-        """The file names written."""
-        try:
-            written = self.rendering.wait()
-            shown = [name for name in written if not name.startswith(".")]
-            return shown + (renders.write_animation(self.directory, ANIMATION, self.movie, self.log) if self.movie else [])
-        finally:
-            renders.remove_frames(self.directory, self.movie)
-
-    def cancel(self) -> None:
-        self.rendering.cancel()
-        renders.remove_frames(self.directory, self.movie)
 
 
 def bubble_comparison(scene: Scene, model: Model, bubble, root: complex, results: dict, linear: dict, t: np.ndarray,
