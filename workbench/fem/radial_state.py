@@ -67,3 +67,35 @@ def add_shape_noise(disc, state: DynamicsState | None, amplitude: float, degrees
     disc.u.vector.array[:] += noise
     compat.scatter_forward(disc.u)
     return dataclasses.replace(state, u=state.u + noise) if state is not None else None
+
+
+def zonal_shape(V, grid: RadialGrid, radial: np.ndarray, tangential: np.ndarray, degree: int) -> np.ndarray:
+    """The owned DOF values on V of w(X) = U(|X|) Y(X/|X|) X/|X| + W(|X|) grad_1 Y(X/|X|), Y the zonal harmonic of
+    ``degree`` about z times sqrt(4 pi) (RMS 1 over the sphere) and grad_1 its gradient on the unit sphere; U, W the
+    grid's fields of nodal values ``radial``, ``tangential`` (the shape-stability model's U P_n e_R + V dP_n/dTheta
+    e_Theta, X and w in units of R_I)."""
+    column = degree * degree + degree
+    field = compat.function(V, "shape")
+
+    def shape(x: np.ndarray) -> np.ndarray:
+        r = np.linalg.norm(x, axis=0)
+        harmonics, gradients = real_harmonics(x.T, degree)
+        scale = math.sqrt(4.0 * math.pi)
+        return scale * (grid.values_at(radial, r) * harmonics[:, column] / r * x
+                        + grid.values_at(tangential, r) * gradients[:, :, column])
+
+    field.interpolate(shape)
+    return field.vector.array.copy()
+
+
+def add_zonal_shape(disc, velocity, grid: RadialGrid, degree: int, shape: tuple[np.ndarray, np.ndarray],
+                    rate: tuple[np.ndarray, np.ndarray], amplitude: float) -> np.ndarray:
+    """Add ``amplitude`` (R_I) times the zonal shape of (U, W) nodal values ``shape`` to disc.u (see zonal_shape),
+    and set ``velocity`` (a dolfinx Function, at rest before) to the same of ``rate`` (per gamma); returns the
+    velocity's owned values, for a start from disc.u."""
+    disc.u.vector.array[:] += amplitude * zonal_shape(disc.V, grid, *shape, degree)
+    rates = amplitude * zonal_shape(disc.V, grid, *rate, degree)
+    velocity.vector.array[:] = rates
+    for function in (disc.u, velocity):
+        compat.scatter_forward(function)
+    return rates

@@ -295,6 +295,7 @@ class FloquetResult:
     period: float  # nondimensional, of the base motion
     multipliers: np.ndarray  # complex, the monodromy matrix's eigenvalues
     steps: int
+    mode: np.ndarray  # (q, M q') at t = 0 of the largest multiplier's Floquet solution (its eigenvector, unit norm)
 
     @property
     def growth_per_period(self) -> float:
@@ -431,8 +432,8 @@ def floquet_from(model: ShapeModel, base: RadialBase, u0: np.ndarray, v0: np.nda
         u, v = base.step(u, v, 0.5 * h, (k + 0.5) * h)
         K = stiffness_at(u, v, (k + 1) * h)
         P = P - 0.5 * h * K @ X
-    monodromy = np.vstack([X, P])
-    return FloquetResult(model.n, period, np.linalg.eigvals(monodromy), steps)
+    multipliers, vectors = np.linalg.eig(np.vstack([X, P]))
+    return FloquetResult(model.n, period, multipliers, steps, vectors[:, np.argmax(np.abs(multipliers))])
 
 
 def effective_stiffness(model: ShapeModel, u: np.ndarray, v: np.ndarray, a: np.ndarray, far_field: np.ndarray,

@@ -301,13 +301,15 @@ class Checkpointing:
         history.restore(state.step)
         return writer.resume(state.time, state.step) if writer else []
 
-    def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None, snapshots) -> int:
-        """Run the time loop under these checkpoints; the field series (``snapshots``, a
-        workbench.post.recorders.Snapshots) gets the last state and is closed however the loop ends. Returns the
-        step count. Its time is the phase "steps" of the run's timings."""
+    def integrate(self, dynamics: Elastodynamics, on_step, hint: str, resume: DynamicsState | None, snapshots,
+                  velocity: np.ndarray | None = None) -> int:
+        """Run the time loop under these checkpoints, from ``resume`` or from dynamics.u at the owned ``velocity``
+        values (default at rest); the field series (``snapshots``, a workbench.post.recorders.Snapshots) gets the
+        last state and is closed however the loop ends. Returns the step count. Its time is the phase "steps" of
+        the run's timings."""
         try:
             with self, dynamics.timings.phase("steps"):
-                steps = dynamics.run(on_step, hint, resume=resume, track=self.enabled)
+                steps = dynamics.run(on_step, hint, resume=resume, track=self.enabled, velocity=velocity)
         except BaseException:
             snapshots.close()
             raise

@@ -378,8 +378,9 @@ class Elastodynamics:
                              a=self.acceleration_state.array.copy())
 
     def run(self, on_step: Callable[[StepState], None], describe_failure_hint: str = "",
-            resume: DynamicsState | None = None, track: bool = False) -> int:
-        """Integrate to end_time from the current u at rest, or from ``resume``; returns the last step number.
+            resume: DynamicsState | None = None, track: bool = False, velocity: np.ndarray | None = None) -> int:
+        """Integrate to end_time from the current u at rest (or at the owned values ``velocity`` of u_t), or from
+        ``resume``; returns the last step number.
 
         ``track`` keeps the acceleration for ``state()`` (checkpoints; fixed steps, rho_inf >= 1e-3).
         """
@@ -387,6 +388,8 @@ class Elastodynamics:
         U = self.u.vector.copy()
         V = U.duplicate()
         V.set(0.0)
+        if velocity is not None:
+            V.array[:] = velocity
         step, t = 0, 0.0
         if resume is not None:
             self._resume(resume, U, V)

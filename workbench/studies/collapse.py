@@ -36,7 +36,7 @@ from workbench.fem.problem import ShellProblem, build, dynamics_settings
 from workbench.post import nonspherical, plots, renders
 from workbench.post.recorders import Snapshots
 from workbench.post.timeseries import damped_oscillation_fit, forced_response_fit, oscillation_metrics
-from workbench.reduced import driven_start
+from workbench.reduced import driven_start, release_mode
 from workbench.references import breathing, radial, radial_dynamics
 from workbench.references.bubble import breathing_frequency as bubble_root
 from workbench.references.bubble import forced_response as bubble_forced
@@ -61,10 +61,12 @@ def validate(scene: Scene) -> None:
     checks.time_settings(resolve(scene), breathing_root(scene).real)
     if scene.study.start == "periodic":
         driven_start.check(scene)
-    if scene.study.shape_noise > NOISE_LIMIT * scene.thickness:
-        raise ValueError(f"{scene.source}: study.shape_noise: {scene.study.shape_noise:.3g} m is not a small "
-                         f"perturbation of this shell; keep it below {NOISE_LIMIT:.0%} of the thickness "
-                         f"({NOISE_LIMIT * scene.thickness:.3g} m)")
+    release_mode.check(scene)
+    for key in ("shape_noise", "floquet_seed_amplitude"):
+        if getattr(scene.study, key) > NOISE_LIMIT * scene.thickness:
+            raise ValueError(f"{scene.source}: study.{key}: {getattr(scene.study, key):.3g} m is not a small "
+                             f"perturbation of this shell; keep it below {NOISE_LIMIT:.0%} of the thickness "
+                             f"({NOISE_LIMIT * scene.thickness:.3g} m)")
 
 
 def breathing_root(scene: Scene) -> complex:
@@ -187,6 +189,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
         log(f"with {', '.join(model.effects.active)}: the linear reference is the shell-gas-liquid breathing root "
             f"(references/bubble.py); no 1D nonlinear reference")
     start = driven_start.periodic_start(scene, shape_degrees(model), log) if scene.study.start == "periodic" else None
+    seed = release_mode.release_mode(scene, log) if scene.study.floquet_seed_degree else None
     problem = build(model, out.comm, log)
     checkpoints = Checkpointing(out, problem.disc.V, scene)
 
@@ -214,6 +217,11 @@ def run(scene: Scene, out: RunOutput) -> dict:
         initial = radial_state.add_shape_noise(disc, initial, scene.study.shape_noise / model.scales.length_m, degrees)
         log(f"shape noise: every degree {degrees[0]}..{degrees[-1]} seeded with an RMS radial displacement of "
             f"{scene.study.shape_noise:.3g} m ({scene.study.shape_noise / model.scales.length_m:.3g} R_I) at t = 0")
+    velocity = None
+    if resume is None and seed is not None:
+        velocity = radial_state.add_zonal_shape(
+            disc, dynamics.velocity, seed.grid, seed.degree, (seed.radial, seed.tangential),
+            (seed.radial_rate, seed.tangential_rate), scene.study.floquet_seed_amplitude / model.scales.length_m)
     if resume is None:
         recorder.record(0, 0.0, 0)
     reuse = f"LU reused for {settings.refactor_every} Newton iterations" if settings.lags_jacobian else "LU every iteration"
@@ -234,7 +242,7 @@ def run(scene: Scene, out: RunOutput) -> dict:
     try:
         jacobians_before = problem.timings.jacobian_evaluations
         steps = checkpoints.integrate(dynamics, on_step, "for a load near the limit pressure the motion is large; try "
-                                      "more steps per period", initial, recorder.snapshots)
+                                      "more steps per period", initial, recorder.snapshots, velocity)
     except DynamicsError as error:
         raise DynamicsError(f"{error}{nonspherical.buckling_context(history)}") from None
     newton = newton_statistics(history.column("newton_iterations")[1:],
@@ -301,6 +309,9 @@ def run(scene: Scene, out: RunOutput) -> dict:
     if start is not None:
         admitted = {n: a for n, a in recorder.degrees().items() if a.max() > nonspherical.ROUND_OFF}
         results["floquet"] = driven_start.comparison(start, t, admitted, log)
+    if seed is not None:
+        results["floquet_seed"] = release_mode.comparison(seed, t, recorder.degrees()[seed.degree],
+                                                          growth["flag_time"] or t[-1], log)
     linear = {"collapse_time": math.pi / (2 * omega_1), "period": 2 * math.pi / omega_1, "breathing_frequency": omega_1}
     if bubble:
         reference, error = bubble_comparison(scene, model, bubble, root, results, linear, t, inner, log)
@@ -385,6 +396,12 @@ STUDY = Study(
               doc="collapse: seed every shape degree n = 2..16 (to the liquid's max degree) at t = 0 with this RMS "
                   "radial displacement (random harmonics of a fixed seed; uniform through the thickness); 0: none "
                   "beyond the mesh's own"),
+        field("study.floquet_seed_degree", int, "1", 0, ge(0),
+              doc="collapse: seed the growing Floquet solution of this degree about the release (vacuum or an inviscid "
+                  "liquid; zonal about z, displacement and velocity through the thickness from the shape-stability "
+                  "model) and set its growth a period in the run beside the multiplier; 0: none"),
+        field("study.floquet_seed_amplitude", float, "m", 0.0, ge(0),
+              doc="collapse: the RMS radial displacement of the inner face of study.floquet_seed_degree's seed at t = 0"),
         field("study.stability_check", bool, "", False,
               doc="collapse: compute the lowest eigenvalues of the tangent stiffness at the most compressed state even "
                   "when no non-spherical growth was flagged (a flagged run always gets this check)"),
