@@ -30,25 +30,35 @@ def seeded(degree: int, amplitude: float) -> list[str]:
 
 
 @pytest.mark.fast
-def test_the_comparison_reads_the_multiplier_at_equal_phases():
+def test_the_comparison_reads_the_floquet_growth_over_the_range_and_a_period():
     """A synthetic Floquet solution mu^(t/T) |p(t)|, p periodic with a zero inside the period, beside a forced part
-    1e-4 of it, gives the median A(t + T)/A(t) = mu to 1e-3 over the readings before the linear range ends, and a
-    growth 15 % off the multiplier is outside the agreement; a run too short to hold a period after any reading
-    gives no growth and says what to change."""
+    1e-4 of it: over a linear range of 1.4 periods the growth to its end and the median A(t + T)/A(t) both give
+    Floquet's to 1e-3; a range of 0.9 periods (water's case: no period) gives the rate alone; a multiplier 15 %
+    off is outside the agreement; a range too short for the solution to grow tenfold gives no reading and says
+    what to change."""
     period, mu = 1.9, 190.0
     t = np.linspace(0.0, 1.5 * period, 151)
     solution = mu ** (t / period) * np.abs(np.cos(2 * math.pi * t / period) + 0.3)
     amplitude = 1e-6 * (solution + 1e-4 * np.abs(np.sin(9.0 * t)))
-    mode = release_mode.ReleaseMode(14, None, None, None, None, None, complex(mu), period)
-    report = release_mode.comparison(mode, t, amplitude, 1.4 * period, lambda line: None)
+
+    def mode(multiplier: float) -> release_mode.ReleaseMode:
+        within = t[t <= period * (1 + 1e-12)]
+        own = multiplier ** (within / period) * np.abs(np.cos(2 * math.pi * within / period) + 0.3) / 1.3
+        return release_mode.ReleaseMode(14, None, None, None, None, None, complex(multiplier), period,
+                                        np.vstack([within, own]))
+
+    report = release_mode.comparison(mode(mu), t, amplitude, 1.4 * period, lambda line: None)
     assert report["readings"] == 41  # t + T <= 1.4 T: t <= 0.4 T, 40 intervals of T / 100
     assert report["fitted_growth_per_period"] == pytest.approx(mu, rel=1e-3)
-    assert report["agree"]
-    off = release_mode.ReleaseMode(14, None, None, None, None, None, complex(mu / 0.85), period)
-    assert not release_mode.comparison(off, t, amplitude, 1.4 * period, lambda line: None)["agree"]
+    assert report["growth_in_range"] == pytest.approx(report["floquet_growth_in_range"], rel=1e-3)
+    assert report["floquet_growth_in_range"] == pytest.approx(solution[140] / solution[0], rel=1e-3)
+    assert abs(report["rate_difference"]) < 1e-3 and report["agree"]
+    water = release_mode.comparison(mode(mu), t, amplitude, 0.9 * period, lambda line: None)
+    assert water["fitted_growth_per_period"] is None and abs(water["rate_difference"]) < 1e-3 and water["agree"]
+    assert not release_mode.comparison(mode(mu / 0.85), t, amplitude, 1.4 * period, lambda line: None)["agree"]
     lines = []
-    short = release_mode.comparison(mode, t, amplitude, 1.02 * period, lines.append)
-    assert short["fitted_growth_per_period"] is None and short["agree"] is None
+    short = release_mode.comparison(mode(mu), t, amplitude, 0.05 * period, lines.append)
+    assert short["growth_rate"] is None and short["agree"] is None
     assert "raise study.end_periods" in lines[-1]
 
 
@@ -134,3 +144,19 @@ def test_the_seeded_headline_grows_by_the_floquet_multiplier(tmp_path, verified)
              "growth a period of degree 14, median A(t + T)/A(t)", report["fitted_growth_per_period"],
              report["floquet_growth_per_period"], "the Floquet multiplier (shape-stability model)", 3e-2)
     assert errors[5e-8] < errors[8e-8] / 4, errors
+
+
+@pytest.mark.slow
+def test_the_seeded_headline_in_water_grows_at_the_floquet_solutions_rate(tmp_path, verified):
+    """In water the shell buckles in its first compression (the flag near t = 5.8, the period 12.9), so no period
+    is read: the octant released with degree 14's growing Floquet solution (1.2e7 a period, subharmonic) at 1e-6 R_I
+    grows by 154 to t = 5.66 against the solution's 183, a rate of 0.890 per gamma against 0.920 (-3.3 %; +2.1 % at
+    h = 0.05 R_I; asserted 5 %)."""
+    summary = run_in_process(tmp_path, ["liquid.density=1000", "study.end_time=4.2e-8", *seeded(14, 1e-12)], COLLAPSE)
+    assert summary["converged"], summary.get("failure")
+    report = summary["results"]["floquet_seed"]
+    assert report["fitted_growth_per_period"] is None  # no period in the linear range
+    assert report["floquet_growth_in_range"] > 100, report
+    verified("collapse", "headline octant in water seeded with degree 14's growing Floquet solution, to t = 5.66",
+             "growth rate of degree 14 over the linear range (per gamma)", report["growth_rate"],
+             report["floquet_growth_rate"], "the Floquet solution's (shape-stability model, in water)", 5e-2)

@@ -1,19 +1,21 @@
-"""A released shell seeded with the growing Floquet solution of one degree, and its 3D growth beside the multiplier.
+"""A released shell seeded with the growing Floquet solution of one degree, and its 3D growth beside Floquet's.
 
 From the mesh's own forcing (or ``study.shape_noise``) a degree's amplitude is
 a mix of its Floquet solutions: the growing one, the decaying one and the
 neutral ones of its thickness modes. At the headline load a degree grows by
 about 200 a period, so the linear range (from the mesh's 1e-7 R_I to the
-flag's 1 % of the breathing amplitude) holds 1.5 periods, and in the first
+flag's 1 % of the breathing amplitude) holds 1.3 periods, and in the first
 the mix is far from the growing solution alone: the growth a period, read at
 equal phases, ranges from 50 to 830 for the full shell's degree 15 (Floquet:
 205). With ``study.floquet_seed_degree`` the collapse study starts the shell on
 the growing solution itself, displacement and velocity through the thickness
 from the shape-stability model (reduced/shape_stability.py) on the zonal
 harmonic of that degree, at the inner-face RMS ``study.floquet_seed_amplitude``.
-Its amplitude then grows by the multiplier over every period, A(t + T) = mu
-A(t) at every t, which the comparison reads at each recorded step while
-t + T is before the non-spherical flag (the end of the linear range).
+Its amplitude then follows the Floquet solution, A(t) / A(0) = |U(t) / U(0)|,
+which grows by the multiplier over every period. ``comparison`` reads that
+growth over the linear range (the one reading in water, where the shell
+buckles before a period ends) and, where the range is longer than a period,
+A(t + T) / A(t) at every step.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from workbench.references.radial_grid import RadialGrid, static_inflation
 AGREEMENT = 0.1
 #: The fewest steps of the run at which the growth a period is read.
 FEWEST_READINGS = 5
+#: The growth of the Floquet solution by the end of the linear range from which its rate is read.
+RANGE_GROWTH = 10.0
 #: The effects the shape-stability model of the release has: an inviscid liquid.
 SEED_EFFECTS = ("liquid",)
 
@@ -51,6 +55,13 @@ class ReleaseMode:
     tangential_rate: np.ndarray
     multiplier: complex  # the largest Floquet multiplier
     period: float  # of the 1D radial motion
+    trajectory: np.ndarray  # (2, steps + 1): times over one period and the solution's |U| at the inner face there
+
+    def growth_until(self, t: float) -> float:
+        """The Floquet solution's growth |U(t)| / |U(0)| at the inner face (multiplier^k times its value in the
+        period, past the first)."""
+        periods, phase = divmod(t, self.period)
+        return abs(self.multiplier) ** periods * float(np.interp(phase, *self.trajectory))
 
 
 def check(scene: Scene) -> None:
@@ -101,29 +112,57 @@ def release_mode(scene: Scene, log) -> ReleaseMode:
         f"t = 0) at an inner-face RMS of {scene.study.floquet_seed_amplitude:.3g} m "
         f"({time.perf_counter() - start:.1f} s)")
     ndof = model.grid.ndof
-    return ReleaseMode(degree, model.grid, q[:ndof], q[ndof:], rate[:ndof], rate[ndof:], multiplier, result.period)
+    times = np.linspace(0.0, result.period, result.steps + 1)
+    trajectory = np.vstack([times, np.abs(result.mode_inner / result.mode_inner[0])])
+    return ReleaseMode(degree, model.grid, q[:ndof], q[ndof:], rate[:ndof], rate[ndof:], multiplier, result.period,
+                       trajectory)
 
 
 def comparison(mode: ReleaseMode, t: np.ndarray, amplitude: np.ndarray, linear_until: float, log) -> dict:
-    """The 3D growth a period A(t + T) / A(t) of the seeded degree (``amplitude``: its inner-face history) at every
-    recorded t with t + T <= ``linear_until`` (the flag time, or the run's end), beside the multiplier: the
-    geometric median, the range, and whether the median agrees within AGREEMENT."""
+    """The seeded degree's 3D growth (``amplitude``: its inner-face history at times ``t``) beside Floquet's, read in
+    the linear range, t <= ``linear_until`` (the flag time, or the run's end), two ways:
+
+    - over the range: A(t_L) / A(0) at its last step t_L and the rate log(A(t_L) / A(0)) / t_L, beside the Floquet
+      solution's growth by t_L (a period of it is the multiplier). A run whose range is shorter than a period (in
+      water the shell buckles in its first compression) has this reading alone; it is read once Floquet's growth
+      by t_L is RANGE_GROWTH;
+    - a period: A(t + T) / A(t) at every step with t + T in the range, their geometric median and range beside the
+      multiplier.
+
+    ``agree``: each reading the run has is within AGREEMENT (the rates' relative difference; the median's)."""
     floquet = abs(mode.multiplier)
-    readings = t[t + mode.period <= linear_until * (1 + 1e-12)]
     report = {"degree": mode.degree, "period": mode.period, "floquet_growth_per_period": floquet,
-              "fitted_growth_per_period": None, "growth_range": None, "readings": int(readings.size),
-              "relative_difference": None, "agree": None}
-    if readings.size < FEWEST_READINGS or not np.all(amplitude > 0):
-        log(f"Floquet seed: {readings.size} steps have t + T before t = {linear_until:.4g} (the end of the linear "
-            f"range); {FEWEST_READINGS} are needed to read the growth a period: raise study.end_periods or lower "
+              "linear_until": None, "growth_in_range": None, "floquet_growth_in_range": None,
+              "growth_rate": None, "floquet_growth_rate": None, "rate_difference": None,
+              "fitted_growth_per_period": None, "growth_range": None, "readings": 0, "relative_difference": None,
+              "agree": None}
+    inside = np.nonzero(t <= linear_until * (1 + 1e-12))[0]
+    last = int(inside[-1])
+    expected = mode.growth_until(t[last])
+    if not (expected >= RANGE_GROWTH and np.all(amplitude[:last + 1] > 0)):
+        log(f"Floquet seed: the Floquet solution grows by {expected:.3g} by t = {t[last]:.4g}, the end of the linear "
+            f"range; {RANGE_GROWTH:g} is needed to read a rate: raise study.end_periods or lower "
             "study.floquet_seed_amplitude")
         return report
-    ratios = np.exp(np.interp(readings + mode.period, t, np.log(amplitude))) / amplitude[:readings.size]
-    fitted = float(math.exp(np.median(np.log(ratios))))
-    difference = fitted / floquet - 1.0
-    report.update(fitted_growth_per_period=fitted, growth_range=[float(ratios.min()), float(ratios.max())],
-                  relative_difference=difference, agree=bool(abs(difference) <= AGREEMENT))
-    log(f"Floquet seed: degree {mode.degree} grows {fitted:.4g} a period in the run (median of A(t + T)/A(t) at "
-        f"{readings.size} steps, range {ratios.min():.4g}..{ratios.max():.4g}), Floquet {floquet:.4g}: "
-        f"{difference:+.2%}" + ("" if report["agree"] else f", outside {AGREEMENT:.0%}"))
+    growth = float(amplitude[last] / amplitude[0])
+    rate, floquet_rate = math.log(growth) / t[last], math.log(expected) / t[last]
+    report.update(linear_until=float(t[last]), growth_in_range=growth, floquet_growth_in_range=expected,
+                  growth_rate=rate, floquet_growth_rate=floquet_rate, rate_difference=rate / floquet_rate - 1.0)
+    log(f"Floquet seed: degree {mode.degree} grows by {growth:.4g} to t = {t[last]:.4g} in the run, the Floquet "
+        f"solution by {expected:.4g}: a rate of {rate:.4g} per gamma against {floquet_rate:.4g} "
+        f"({report['rate_difference']:+.2%})")
+    readings = t[:last + 1][t[:last + 1] + mode.period <= t[last] * (1 + 1e-12)]
+    differences = [report["rate_difference"]]
+    if readings.size >= FEWEST_READINGS:
+        ratios = np.exp(np.interp(readings + mode.period, t, np.log(amplitude))) / amplitude[:readings.size]
+        fitted = float(math.exp(np.median(np.log(ratios))))
+        report.update(fitted_growth_per_period=fitted, growth_range=[float(ratios.min()), float(ratios.max())],
+                      readings=int(readings.size), relative_difference=fitted / floquet - 1.0)
+        differences.append(report["relative_difference"])
+        log(f"Floquet seed: degree {mode.degree} grows {fitted:.4g} a period in the run (median of A(t + T)/A(t) at "
+            f"{readings.size} steps, range {ratios.min():.4g}..{ratios.max():.4g}), Floquet {floquet:.4g}: "
+            f"{report['relative_difference']:+.2%}")
+    report["agree"] = bool(all(abs(d) <= AGREEMENT for d in differences))
+    if not report["agree"]:
+        log(f"Floquet seed: the run's growth of degree {mode.degree} differs from Floquet's by more than {AGREEMENT:.0%}")
     return report

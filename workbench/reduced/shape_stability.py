@@ -296,6 +296,7 @@ class FloquetResult:
     multipliers: np.ndarray  # complex, the monodromy matrix's eigenvalues
     steps: int
     mode: np.ndarray  # (q, M q') at t = 0 of the largest multiplier's Floquet solution (its eigenvector, unit norm)
+    mode_inner: np.ndarray  # that solution's inner radial displacement U(1, t) at t = k period / steps, k = 0..steps
 
     @property
     def growth_per_period(self) -> float:
@@ -425,6 +426,7 @@ def floquet_from(model: ShapeModel, base: RadialBase, u0: np.ndarray, v0: np.nda
     P = np.hstack([np.zeros((size, size)), np.eye(size)])  # and momenta
     u, v = u0.copy(), v0.copy()
     K = stiffness_at(u, v, 0.0)
+    inner = [X[0].copy()]  # the inner radial displacement of every column's solution, step by step
     for k in range(steps):
         P = P - 0.5 * h * K @ X
         u, v = base.step(u, v, 0.5 * h, k * h)
@@ -432,8 +434,10 @@ def floquet_from(model: ShapeModel, base: RadialBase, u0: np.ndarray, v0: np.nda
         u, v = base.step(u, v, 0.5 * h, (k + 0.5) * h)
         K = stiffness_at(u, v, (k + 1) * h)
         P = P - 0.5 * h * K @ X
+        inner.append(X[0].copy())
     multipliers, vectors = np.linalg.eig(np.vstack([X, P]))
-    return FloquetResult(model.n, period, multipliers, steps, vectors[:, np.argmax(np.abs(multipliers))])
+    mode = vectors[:, np.argmax(np.abs(multipliers))]
+    return FloquetResult(model.n, period, multipliers, steps, mode, np.array(inner) @ mode)
 
 
 def effective_stiffness(model: ShapeModel, u: np.ndarray, v: np.ndarray, a: np.ndarray, far_field: np.ndarray,
