@@ -90,7 +90,7 @@ docs: setup
 	$(PY) -c "import pathlib, workbench.core.scene_docs as s; pathlib.Path('docs/scene_reference.md').write_text(s.reference_markdown())"
 	$(PY) -c "import workbench.core.scene_json_schema as j; j.write_json_schemas('docs')"
 
-# Run the tests that record what they verify (about three minutes) and regenerate docs/verification.json and
+# Run the tests that record what they verify (about five minutes) and regenerate docs/verification.json and
 # docs/verification.md from their entries and the committed accuracy ladders (docs/accuracy/*.json).
 verification: setup
 	$(PY) -m workbench.core.verification_report --run

@@ -77,6 +77,7 @@ RECORDING_TESTS = (
     "tests/test_stability_map.py::test_a_weak_drive_opens_the_principal_tongue_at_twice_the_shape_frequency",
     "tests/test_periodic_start.py::test_the_3d_shell_follows_the_periodic_motion_it_starts_on",
     "tests/test_floquet_seed.py::test_the_seeded_headline_grows_by_the_floquet_multiplier",
+    "tests/test_floquet_seed.py::test_the_seeded_headline_in_water_grows_at_the_floquet_solutions_rate",
     "tests/test_sphere_modes.py::test_thesis_shell_values",
     "tests/test_radial_reference.py::test_bvp_and_shooting_agree[1.02-0.48]",
     "tests/test_bubble_reference.py::test_vacuum_limit_is_the_free_shell",
