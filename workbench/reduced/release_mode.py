@@ -32,7 +32,8 @@ from workbench.reduced import shape_stability
 from workbench.reduced.floquet_scene import liquid_ratio
 from workbench.references.radial_grid import RadialGrid, static_inflation
 
-#: The 3D growth a period agrees with the multiplier within this relative difference.
+#: The 3D growth agrees with Floquet's within this relative difference (of the rates over the linear range; of the
+#: growth a period and the multiplier).
 AGREEMENT = 0.1
 #: The fewest steps of the run at which the growth a period is read.
 FEWEST_READINGS = 5
