@@ -1,36 +1,30 @@
 """Shape stability of the shell about its radially symmetric state: frequencies, buckling and Floquet multipliers.
 
-A model independent of the 3D mesh: the equations of the compressible
-neo-Hookean shell (the workbench's W = (I1 - 3)/2 + (J^(-2 beta) - 1)/(2 beta),
-units of mu) linearised about a radially symmetric state r(R), exact in angle
-(one spherical-harmonic degree n at a time) and discretised in the radius by
-the Lagrange elements of references/radial_grid.py. Nondimensional as there:
-lengths by R_I, stresses by mu, time by gamma = sqrt(rho R_I^2 / mu).
+A model independent of the 3D mesh: the equations of the compressible neo-Hookean shell (the workbench's
+W = (I1 - 3)/2 + (J^(-2 beta) - 1)/(2 beta), units of mu) linearised about a radially symmetric state r(R), exact
+in angle (one spherical-harmonic degree n at a time) and discretised in the radius by the Lagrange elements of
+references/radial_grid.py. Nondimensional as there: lengths by R_I, stresses by mu, time by gamma = sqrt(rho R_I^2 / mu).
 
-Derivation (here, not from the thesis). About the state with deformation
-gradient F0 = diag(lam_r, lam_t, lam_t) in the spherical basis, a perturbation
-du has the energy 1/2 int Grad du : A : Grad du dV with A = d^2 W / dF^2 at F0
-(initial-stress terms included),
+Derivation (here, not from the thesis). About the state with deformation gradient F0 = diag(lam_r, lam_t, lam_t)
+in the spherical basis, a perturbation du has the energy 1/2 int Grad du : A : Grad du dV with A = d^2 W / dF^2 at
+F0 (initial-stress terms included),
 
     A_iJkL = d_ik d_JL + 2 beta j F0^-1_Ji F0^-1_Lk + j F0^-1_Jk F0^-1_Li,   j = det(F0)^(-2 beta).
 
-Spheroidal perturbations of degree n, axisymmetric without loss of
-generality (the state is spherically symmetric, so every order m has the
-same operators): du = U(R) P_n(cos Theta) e_R + V(R) dP_n/dTheta e_Theta, whose
-gradient has the five components
+Spheroidal perturbations of degree n, axisymmetric without loss of generality (the state is spherically symmetric,
+so every order m has the same operators): du = U(R) P_n(cos Theta) e_R + V(R) dP_n/dTheta e_Theta, whose gradient
+has the five components
 
     G_RR = U' P,  G_RTheta = (U - V) P_Theta / R,  G_ThetaR = V' P_Theta,
     G_ThetaTheta = (V P_ThetaTheta + U P) / R,  G_PhiPhi = (U P + V P_Theta cot Theta) / R,
 
-all polynomial in x = cos Theta (P_Theta^2 = (1 - x^2) P_n'^2, P_ThetaTheta =
--x P_n' + (1 - x^2) P_n'', P_Theta cot Theta = -x P_n'), so that the angular
-integrals are exact by Gauss-Legendre quadrature in x with n + 2 points. The
-mass is int (U^2 P^2 + V^2 P_Theta^2) R^2 dR dx; the liquid's added mass (linear
-potential flow outside the outer face, the pressure rho_L R_O a''/(n + 1) on a
-normal displacement a P_n) adds (rho_L / rho) Y_O^3 / (n + 1) int P^2 dx to the
-outer radial node. A follower pressure on a face adds p times the Hessian of
-the volume the face encloses (exact: the volume of a surface of revolution is
-a cubic in the face's displacement). Everything is per 2 pi of azimuth.
+all polynomial in x = cos Theta (P_Theta^2 = (1 - x^2) P_n'^2, P_ThetaTheta = -x P_n' + (1 - x^2) P_n'',
+P_Theta cot Theta = -x P_n'), so that the angular integrals are exact by Gauss-Legendre quadrature in x with n + 2
+points. The mass is int (U^2 P^2 + V^2 P_Theta^2) R^2 dR dx; the liquid's added mass (linear potential flow outside
+the outer face, the pressure rho_L R_O a''/(n + 1) on a normal displacement a P_n) adds (rho_L / rho) Y_O^3 / (n + 1)
+int P^2 dx to the outer radial node. A follower pressure on a face adds p times the Hessian of the volume the face
+encloses (exact: the volume of a surface of revolution is a cubic in the face's displacement). Everything is per
+2 pi of azimuth.
 
 Floquet: about the 1D nonlinear free motion u(R, t) released from the
 inflated state (references/radial_grid.py's energy; in a liquid, with the
