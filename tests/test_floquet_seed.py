@@ -18,7 +18,6 @@ import pytest
 from conftest import run_in_process, summaries_serial_and_two_ranks
 from test_periodic_start import history
 from workbench.reduced import release_mode
-from workbench.reduced import shape_stability as shapes
 
 COLLAPSE = Path(__file__).resolve().parents[1] / "runs" / "collapse.toml"
 SEED = ["study.floquet_seed_degree={degree}", "study.floquet_seed_amplitude={amplitude}"]
@@ -67,8 +66,8 @@ def test_the_seed_is_the_declared_floquet_solution(tmp_path):
     """On the coarse full shell the seed of degree 4 at 1e-3 R_I (inner-face RMS) is what the inner face's harmonic
     fit reads at t = 0, beside what the same run unseeded reads there (the inflation's mesh-forced content, 7e-6 R_I
     a degree at h = 0.2 R_I): the seeded degree within that content of the declared amplitude, every other degree
-    unchanged by the seed to 1e-3 of it; and the 3D kinetic energy at t = 0 (the unseeded run is at rest) is the
-    shape model's for the solution's velocity through the thickness, radial and tangential,
+    unchanged by the seed to 1e-3 of it; and the 3D kinetic energy at t = 0 (the unseeded run is at rest) is that
+    of the seed's velocity through the thickness on the radial grid, radial and tangential,
     2 pi a^2 (U'^T M U' + n (n + 1) W'^T M W') (measured 1.1e-3, asserted 1e-2: the coarse mesh's interpolation;
     the tangential part is 14 % of it)."""
     degree, amplitude = 4, 1e-9
@@ -84,12 +83,13 @@ def test_the_seed_is_the_declared_floquet_solution(tmp_path):
     assert abs(seeded_run[key] - a) <= mesh[key] + 1e-6 * a, (seeded_run[key], mesh[key])
     for n in (m for m in range(1, 17) if m != degree):
         assert seeded_run[f"inner_degree_{n}"] == pytest.approx(mesh[f"inner_degree_{n}"], abs=1e-3 * a)
-    model = shapes.shape_model(degree, 1.02, 0.48)
-    q, p = np.split(shapes.floquet(model, 0.01).mode, 2)
-    u0 = shapes.static_inflation(0.01, model.grid)
-    radial, tangential = np.split((np.linalg.solve(model.mass_at(1.02 + u0[-1]), p) / q[0]).real, 2)
-    M = model.grid.M
-    kinetic = 2 * math.pi * a ** 2 * (radial @ M @ radial + degree * (degree + 1) * tangential @ M @ tangential)
+    from workbench.core.prepare import prepare
+
+    mode = release_mode.release_mode(prepare(COLLAPSE, [*coarse, *seeded(degree, amplitude)]).scene, lambda line: None)
+    assert mode.growth_until(mode.period) == pytest.approx(abs(mode.multiplier), rel=1e-9)  # the eigen-solution
+    M = mode.grid.M
+    kinetic = 2 * math.pi * a ** 2 * (mode.radial_rate @ M @ mode.radial_rate
+                                      + degree * (degree + 1) * mode.tangential_rate @ M @ mode.tangential_rate)
     assert mesh["kinetic_energy"] == 0.0
     assert seeded_run["kinetic_energy"] == pytest.approx(kinetic, rel=1e-2)
 
